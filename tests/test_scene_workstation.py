@@ -1,0 +1,77 @@
+"""The composed workstation: Panda + MyoArm + table, frames and kinematic human drive."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from twin.scene import human as human_model
+from twin.scene.workstation import Workstation
+
+
+@pytest.fixture(scope="module")
+def ws() -> Workstation:
+    return Workstation()
+
+
+def test_scene_compiles_with_panda_and_myoarm(ws):
+    assert len(ws.robot_joint_ids) == 7
+    assert len(ws.human_muscles) == 63
+    assert len(ws.human_qpos_adr) == 38
+
+
+def test_robot_is_072_m_from_the_user(ws):
+    assert ws.robot_to_user_m() == pytest.approx(0.72, abs=0.02)
+    # The robot faces the user: its base is ahead of the torso along +X.
+    assert ws.robot_base_pos()[0] > ws.torso_pos()[0]
+
+
+def test_torso_upright_and_fixed(ws):
+    # No joint moves the torso: every human joint is in the arm.
+    m = ws.model
+    for adr in ws.human_qpos_adr:
+        j = int(np.where(m.jnt_qposadr == adr)[0][0])
+        assert m.body(m.jnt_bodyid[j]).name.endswith("_r") or "ph" in m.body(m.jnt_bodyid[j]).name
+    # The torso frame's axes are the world's: its body z axis is vertical in world up.
+    assert ws.shoulder_pos()[2] > ws.torso_pos()[2] + 0.2
+
+
+def test_right_arm_is_on_the_users_right(ws):
+    assert ws.shoulder_pos()[1] < ws.torso_pos()[1] - 0.1
+
+
+def test_couplings_follow_shoulder_elevation(ws):
+    d = mujoco.MjData(ws.model)
+    q = np.zeros(len(human_model.ARM_JOINTS))
+    ws.set_human_arm(q, d)
+    girdle_low = d.qpos[[c.dependent_qpos for c in ws.couplings]].copy()
+    q[1] = 1.2  # shoulder elevation
+    ws.set_human_arm(q, d)
+    girdle_high = d.qpos[[c.dependent_qpos for c in ws.couplings]].copy()
+    assert len(ws.couplings) == 11
+    assert np.abs(girdle_high - girdle_low).max() > 0.05
+
+
+def test_elbow_flexion_brings_the_wrist_forward(ws):
+    d = mujoco.MjData(ws.model)
+    q = np.zeros(len(human_model.ARM_JOINTS))
+    ws.set_human_arm(q, d)
+    mujoco.mj_kinematics(ws.model, d)
+    wrist_straight = d.xpos[ws.wrist_body_id].copy()
+    q[3] = 1.5
+    ws.set_human_arm(q, d)
+    mujoco.mj_kinematics(ws.model, d)
+    assert d.xpos[ws.wrist_body_id][0] > wrist_straight[0] + 0.15
+
+
+def test_props_and_spots_exist(ws):
+    m = ws.model
+    for name in ("pick_spot", "place_spot", "table_frame", "robot_mount"):
+        assert m.site(name).id >= 0
+    for name in ("object_box", "tray", "screwdriver", "mug", "wrench"):
+        assert m.body(name).id >= 0
+
+
+def test_arm_geoms_cover_upper_arm_forearm_and_hand(ws):
+    g = ws.arm_geoms
+    assert g.upper_arm and g.forearm and g.hand and g.robot
+    assert not set(g.human) & set(g.robot)

@@ -1,0 +1,38 @@
+"""The scripted crossing reach against the moving robot (no policy: the robot never stops)."""
+
+from __future__ import annotations
+
+import time
+
+from twin.scene.drive import scripted_crossing_reach
+from twin.scene.sim import WorkstationSim
+from twin.scene.task import PickAndPlaceTask
+from twin.scene.workstation import CONTROL_DT_S, Workstation
+
+CLEARANCE_M = 0.150
+
+
+def run_crossing_demo(ws: Workstation | None = None) -> dict:
+    """Run one pick-and-place cycle while the user reaches across the path.
+
+    Returns:
+        A summary: simulated and wall time, minimum distance, time within 150 mm, contact ticks.
+    """
+    ws = ws if ws is not None else Workstation(muscles=False)
+    task = PickAndPlaceTask(ws)
+    sim = WorkstationSim(ws, task, scripted_crossing_reach(ws))
+    t0 = time.perf_counter()
+    min_dist = float("inf")
+    below = contact_ticks = 0
+    while not task.done:
+        state = sim.tick()
+        min_dist = min(min_dist, state.clearance.distance_m)
+        below += state.clearance.distance_m < CLEARANCE_M
+        contact_ticks += bool(state.contacts)
+    return {
+        "sim_time_s": round(sim.t_s, 3),
+        "wall_time_s": round(time.perf_counter() - t0, 3),
+        "min_distance_mm": round(min_dist * 1000.0, 1),
+        "time_below_150mm_s": round(below * CONTROL_DT_S, 2),
+        "contact_ticks": contact_ticks,
+    }

@@ -1,0 +1,227 @@
+"""The human: MyoArm (myo-sim) right arm on its torso scaffold.
+
+MyoArm has 38 joints, but the ten shoulder-girdle joints (sternoclavicular,
+acromioclavicular and their "unrotated" phantoms) and ``shoulder1_r2_r`` are tied by
+joint equality constraints (polynomials) to ``shoulder_elv_r`` and ``elv_angle_r``.
+A kinematic drive therefore sets the independent joints and fills the coupled ones
+from those polynomials, exactly as the constraint solver would at rest.
+
+Frames (MyoArm's own, before the workstation places it): Z up, the person faces -Y,
+their right is -X. The workstation rotates the human so that they face +X of the world.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from twin.errors import ModelResolutionError
+
+MYOARM_MODEL_NAME = "myoarm_r"
+
+#: The joints a kinematic drive sets; the others follow through equality constraints.
+ARM_JOINTS: tuple[str, ...] = (
+    "elv_angle_r",  # plane of elevation
+    "shoulder_elv_r",  # elevation
+    "shoulder_rot_r",  # axial rotation of the humerus
+    "elbow_flexion_r",
+    "pro_sup_r",  # forearm pronation/supination
+    "deviation_r",  # wrist radial/ulnar deviation
+    "flexion_r",  # wrist flexion/extension
+)
+
+#: Bodies that make up the upper arm, forearm and hand (for clearance and contact).
+UPPER_ARM_BODIES: tuple[str, ...] = ("humerus_r",)
+FOREARM_BODIES: tuple[str, ...] = ("ulna_r", "radius_r")
+#: The hand is everything distal of the radius; found by walking the tree.
+HAND_ROOT_BODY = "lunate_r"
+
+#: Body whose origin is the glenohumeral joint centre (the paper's shoulder point).
+SHOULDER_BODY = "humerus_r"
+#: Body whose origin is the elbow joint centre (humero-ulnar axis).
+ELBOW_BODY = "ulna_r"
+#: Body whose origin is the wrist joint centre (radiocarpal).
+WRIST_BODY = "lunate_r"
+
+
+_EMPTY_PREFIX_WARNING = "Attaching a spec with an empty prefix"
+
+
+@contextmanager
+def _without_empty_prefix_warning() -> Iterator[None]:
+    """myo-sim attaches its fragments with an empty prefix; MuJoCo then warns (to stderr and
+    MUJOCO_LOG.TXT) on every compile. The warning is harmless here; other warnings pass on."""
+    previous = mujoco.get_mju_user_warning()
+
+    def handler(message: str) -> None:
+        if _EMPTY_PREFIX_WARNING not in message:
+            warnings.warn(f"MuJoCo: {message}", RuntimeWarning, stacklevel=2)
+
+    mujoco.set_mju_user_warning(handler)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message=_EMPTY_PREFIX_WARNING)
+            yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
+
+
+def compile_quietly(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """Compile a spec holding MyoArm, hiding myo-sim's harmless empty-prefix warning."""
+    with _without_empty_prefix_warning():
+        return spec.compile()
+
+
+def load_myoarm_spec() -> mujoco.MjSpec:
+    """Return an editable MjSpec of MyoArm (right arm + torso scaffold) from myo-sim.
+
+    Raises:
+        ModelResolutionError: myo-sim is missing or cannot build the model.
+    """
+    try:
+        import myo_sim
+    except ImportError as exc:  # pragma: no cover - dependency is declared
+        raise ModelResolutionError(
+            "MyoArm needs the 'myo-sim' package: pip install 'myo-sim==0.2.3'"
+        ) from exc
+    with _without_empty_prefix_warning():
+        try:
+            return myo_sim.load_spec(MYOARM_MODEL_NAME)
+        except Exception as exc:
+            raise ModelResolutionError(
+                f"myo-sim could not build {MYOARM_MODEL_NAME!r}: {exc}. "
+                "Reinstall it with: pip install --force-reinstall 'myo-sim==0.2.3'"
+            ) from exc
+
+
+def strip_room(spec: mujoco.MjSpec) -> mujoco.MjSpec:
+    """Remove myo-sim's own room (floor, walls, props, lights, cameras) from a MyoArm spec,
+    keeping only the body tree, so that it can be placed in another scene."""
+    for element in [*spec.worldbody.geoms, *spec.worldbody.lights, *spec.worldbody.cameras]:
+        spec.delete(element)
+    return spec
+
+
+@dataclass(frozen=True)
+class JointCoupling:
+    """One joint equality: ``q[dep] - q0[dep] = poly(q[ind] - q0[ind])``.
+
+    Attributes:
+        dependent_qpos: qpos address of the driven (dependent) joint.
+        independent_qpos: qpos address of the driving joint.
+        dependent_ref: qpos0 of the dependent joint.
+        independent_ref: qpos0 of the independent joint.
+        coefficients: polynomial coefficients a0..a4 (MuJoCo ``polycoef``).
+    """
+
+    dependent_qpos: int
+    independent_qpos: int
+    dependent_ref: float
+    independent_ref: float
+    coefficients: np.ndarray
+
+
+def joint_couplings(model: mujoco.MjModel, prefix: str = "") -> list[JointCoupling]:
+    """Return the joint-equality couplings whose joints carry ``prefix`` (active or not:
+    a kinematic scene keeps them as data and applies them itself).
+
+    Args:
+        model: a compiled model containing MyoArm (possibly attached with a prefix).
+        prefix: name prefix of the human's joints in ``model``.
+    """
+    couplings = []
+    for i in range(model.neq):
+        if model.eq_type[i] != mujoco.mjtEq.mjEQ_JOINT:
+            continue
+        j1, j2 = int(model.eq_obj1id[i]), int(model.eq_obj2id[i])
+        if not model.joint(j1).name.startswith(prefix) or j2 < 0:
+            continue
+        a1, a2 = int(model.jnt_qposadr[j1]), int(model.jnt_qposadr[j2])
+        couplings.append(
+            JointCoupling(
+                dependent_qpos=a1,
+                independent_qpos=a2,
+                dependent_ref=float(model.qpos0[a1]),
+                independent_ref=float(model.qpos0[a2]),
+                coefficients=np.array(model.eq_data[i][:5], dtype=float),
+            )
+        )
+    return couplings
+
+
+def apply_couplings(couplings: list[JointCoupling], qpos: np.ndarray) -> None:
+    """Fill the dependent joints of ``qpos`` (..., nq) in place from the independent ones."""
+    for c in couplings:
+        x = qpos[..., c.independent_qpos] - c.independent_ref
+        y = c.coefficients[0] + x * (
+            c.coefficients[1]
+            + x * (c.coefficients[2] + x * (c.coefficients[3] + x * c.coefficients[4]))
+        )
+        qpos[..., c.dependent_qpos] = c.dependent_ref + y
+
+
+def hand_bodies(model: mujoco.MjModel, prefix: str = "") -> tuple[str, ...]:
+    """Names (without prefix) of the hand: the wrist body and all its descendants."""
+    root = model.body(prefix + HAND_ROOT_BODY).id
+    names = []
+    for b in range(model.nbody):
+        a = b
+        while a > 0 and a != root:
+            a = int(model.body_parentid[a])
+        if a == root:
+            names.append(model.body(b).name[len(prefix) :])
+    return tuple(names)
+
+
+#: MyoArm faces -Y in its own world; the torso frame faces +X (yaw +90 degrees about Z).
+_MYO_TO_TORSO_ROT = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+class ArmKinematics:
+    """A standalone MyoArm (muscles included) posed by the independent arm joints.
+
+    Joint centres come out in the torso frame: origin at MyoArm's ``torso`` body, X forward,
+    Y to the person's left, Z up (the same axes as the workstation's world frame).
+
+    Args:
+        spec: an uncompiled MyoArm spec (scaled, for example); myo-sim's default when omitted.
+    """
+
+    def __init__(self, spec: mujoco.MjSpec | None = None) -> None:
+        self.spec = spec if spec is not None else load_myoarm_spec()
+        self.model = compile_quietly(self.spec)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.arm_qpos_adr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ARM_JOINTS])
+        self.arm_range_rad = np.array([m.jnt_range[m.joint(j).id] for j in ARM_JOINTS])
+        self.couplings = joint_couplings(m)
+        self.body_ids = {
+            "shoulder": m.body(SHOULDER_BODY).id,
+            "elbow": m.body(ELBOW_BODY).id,
+            "wrist": m.body(WRIST_BODY).id,
+        }
+        mujoco.mj_kinematics(m, self.data)
+        self.torso_origin = self.data.xpos[m.body("torso").id].copy()
+
+    def full_qpos(self, arm_q: np.ndarray) -> np.ndarray:
+        """qpos (..., nq) with the arm joints set and the coupled girdle joints filled."""
+        arm_q = np.asarray(arm_q, dtype=float)
+        qpos = np.broadcast_to(self.model.qpos0, (*arm_q.shape[:-1], self.model.nq)).copy()
+        qpos[..., self.arm_qpos_adr] = arm_q
+        apply_couplings(self.couplings, qpos)
+        return qpos
+
+    def to_torso(self, p_myo: np.ndarray) -> np.ndarray:
+        """Points (..., 3) from MyoArm's world to the torso frame."""
+        return (np.asarray(p_myo) - self.torso_origin) @ _MYO_TO_TORSO_ROT.T
+
+    def joint_centres(self, arm_q: np.ndarray) -> dict[str, np.ndarray]:
+        """Shoulder, elbow and wrist centres (m, torso frame) for one pose ``arm_q`` (7,)."""
+        self.data.qpos[:] = self.full_qpos(arm_q)
+        mujoco.mj_kinematics(self.model, self.data)
+        return {k: self.to_torso(self.data.xpos[b]) for k, b in self.body_ids.items()}
