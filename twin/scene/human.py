@@ -156,13 +156,14 @@ def joint_couplings(model: mujoco.MjModel, prefix: str = "") -> list[JointCoupli
 
 def apply_couplings(couplings: list[JointCoupling], qpos: np.ndarray) -> None:
     """Fill the dependent joints of ``qpos`` (..., nq) in place from the independent ones."""
-    for c in couplings:
-        x = qpos[..., c.independent_qpos] - c.independent_ref
-        y = c.coefficients[0] + x * (
-            c.coefficients[1]
-            + x * (c.coefficients[2] + x * (c.coefficients[3] + x * c.coefficients[4]))
-        )
-        qpos[..., c.dependent_qpos] = c.dependent_ref + y
+    if not couplings:
+        return
+    dep = np.array([c.dependent_qpos for c in couplings])
+    ind = np.array([c.independent_qpos for c in couplings])
+    x = qpos[..., ind] - np.array([c.independent_ref for c in couplings])
+    a = np.array([c.coefficients for c in couplings])  # (K, 5)
+    y = a[:, 0] + x * (a[:, 1] + x * (a[:, 2] + x * (a[:, 3] + x * a[:, 4])))
+    qpos[..., dep] = np.array([c.dependent_ref for c in couplings]) + y
 
 
 def hand_bodies(model: mujoco.MjModel, prefix: str = "") -> tuple[str, ...]:

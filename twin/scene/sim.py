@@ -80,11 +80,11 @@ class WorkstationSim:
         # kp (ctrl - q) - kv qd into kp (q_ref - q) + kv (qd_ref - qd).
         d.ctrl[ws.robot_actuator_ids] = cmd.q_ref + self._kv / self._kp * cmd.qd_ref
         d.ctrl[ws.gripper_actuator_id] = cmd.gripper
-        human_q = self._human_q(self.t_s + CONTROL_DT_S)
+        human_qpos = ws.human_qpos(self._human_q(self.t_s + CONTROL_DT_S))
         for _ in range(self.substeps):
-            ws.set_human_arm(human_q)
+            ws.write_human_qpos(human_qpos)
             mujoco.mj_step(m, d)
-        ws.set_human_arm(human_q)
+        ws.write_human_qpos(human_qpos)
         mujoco.mj_kinematics(m, d)
         self.t_s += CONTROL_DT_S
         clearance = self.clearance.minimum(d) if self.measure_clearance else None

@@ -50,7 +50,7 @@ def pick_and_place_waypoints(ws: Workstation) -> list[Waypoint]:
     m, d = ws.model, ws.data
     pick = d.site_xpos[m.site("pick_spot").id].copy()
     place = d.site_xpos[m.site("place_spot").id].copy()
-    grasp_h, travel_h = 0.03, 0.20
+    grasp_h, travel_h = 0.03, 0.20  # above the table top (m)
     above_pick = (*pick[:2], pick[2] + travel_h)
     above_place = (*place[:2], place[2] + travel_h)
     return [
@@ -159,6 +159,8 @@ class PickAndPlaceTask:
         speed_fraction: fraction of the joint limits the nominal path uses.
         stop_accel_fraction: fraction of the joint acceleration limits used to stop/restart.
         loop: start the path again when it ends (for long human motions).
+        q_waypoints: joint configurations already solved for ``waypoints`` (skips IK; a
+            trial loop reuses one solution for every trial).
     """
 
     def __init__(
@@ -168,10 +170,11 @@ class PickAndPlaceTask:
         speed_fraction: float = 0.35,
         stop_accel_fraction: float = 0.5,
         loop: bool = False,
+        q_waypoints: np.ndarray | None = None,
     ) -> None:
         self.ws = ws
         self.waypoints = waypoints if waypoints is not None else pick_and_place_waypoints(ws)
-        self.q_waypoints = self._solve_waypoints()
+        self.q_waypoints = self._solve_waypoints() if q_waypoints is None else np.array(q_waypoints)
         self.path = JointPath(
             self.q_waypoints,
             np.array([w.dwell_s for w in self.waypoints]),
@@ -183,6 +186,7 @@ class PickAndPlaceTask:
         self.s = 0.0  # path time (s)
         self.sdot = 1.0  # path speed (1 = nominal)
         self.pause_requested = False
+        self.speed_scale = 1.0  # path speed a policy asks for when not paused (0..1)
         self.laps = 0
 
     def _solve_waypoints(self) -> np.ndarray:
@@ -243,6 +247,15 @@ class PickAndPlaceTask:
         """Release a pause request (idempotent)."""
         self.pause_requested = False
 
+    def set_speed_scale(self, scale: float) -> None:
+        """Run the path at ``scale`` (0..1) of its nominal speed (speed and separation)."""
+        self.speed_scale = float(np.clip(scale, 0.0, 1.0))
+
+    def stopping_time_s(self) -> float:
+        """Time to come to a stop from the current path speed, at the stop deceleration."""
+        _, dq_ds, _, _ = self.path.evaluate(self.s)
+        return self.sdot / self._path_accel(dq_ds)
+
     def _path_accel(self, dq_ds: np.ndarray) -> float:
         # Largest ds/dt rate of change keeping |dq/ds| * |d2s/dt2| within the stop budget.
         speed = np.abs(dq_ds)
@@ -254,7 +267,7 @@ class PickAndPlaceTask:
         """Advance the path by one control tick of ``dt`` seconds and return the command."""
         q, dq_ds, _, grip = self.path.evaluate(self.s)
         accel = self._path_accel(dq_ds)
-        target = 0.0 if self.pause_requested else 1.0
+        target = 0.0 if self.pause_requested else self.speed_scale
         if self.sdot > target:
             self.sdot = max(target, self.sdot - accel * dt)
         elif self.sdot < target:

@@ -170,13 +170,23 @@ class Workstation:
         # Menagerie's "home" keyframe for the 7 arm joints.
         return np.array([0.0, 0.0, 0.0, -1.57079, 0.0, 1.57079, -0.7853])
 
+    def human_qpos(self, arm_q: np.ndarray) -> np.ndarray:
+        """The human's qpos values (at ``human_qpos_adr``) for independent arm angles."""
+        qpos = self.model.qpos0.copy()
+        qpos[self.arm_joint_qpos_adr] = arm_q
+        human_model.apply_couplings(self.couplings, qpos)
+        return qpos[self.human_qpos_adr]
+
+    def write_human_qpos(self, human_qpos: np.ndarray, data: mujoco.MjData | None = None) -> None:
+        """Write precomputed human joint values and zero their velocities (kinematic drive)."""
+        d = self.data if data is None else data
+        d.qpos[self.human_qpos_adr] = human_qpos
+        d.qvel[self.human_dof_adr] = 0.0
+
     def set_human_arm(self, arm_q: np.ndarray, data: mujoco.MjData | None = None) -> None:
         """Write the human's independent arm joints (order of ``ARM_JOINTS``) and fill the
         coupled shoulder-girdle joints; velocities are zeroed (kinematic drive)."""
-        d = self.data if data is None else data
-        d.qpos[self.arm_joint_qpos_adr] = arm_q
-        human_model.apply_couplings(self.couplings, d.qpos)
-        d.qvel[self.human_dof_adr] = 0.0
+        self.write_human_qpos(self.human_qpos(arm_q), data)
 
     # --- geometry --------------------------------------------------------------------
 

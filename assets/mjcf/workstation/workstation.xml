@@ -61,12 +61,12 @@
     </body>
 
     <!-- Pick and place spots of the robot's path, and the props the user handles. -->
-    <site name="pick_spot" pos="0.42 -0.32 0.74" size="0.04 0.04 0.002" type="box" rgba="0.9 0.2 0.2 0.4" group="1"/>
-    <site name="place_spot" pos="0.42 0.32 0.74" size="0.04 0.04 0.002" type="box" rgba="0.2 0.8 0.3 0.4" group="1"/>
-    <body name="object_box" pos="0.42 -0.32 0.765">
+    <site name="pick_spot" pos="0.46 -0.30 0.74" size="0.04 0.04 0.002" type="box" rgba="0.9 0.2 0.2 0.4" group="1"/>
+    <site name="place_spot" pos="0.46 0.30 0.74" size="0.04 0.04 0.002" type="box" rgba="0.2 0.8 0.3 0.4" group="1"/>
+    <body name="object_box" pos="0.46 -0.30 0.765">
       <geom name="object_box" type="box" size="0.025 0.025 0.025" material="object" class="prop"/>
     </body>
-    <body name="tray" pos="0.42 0.32 0.745">
+    <body name="tray" pos="0.46 0.30 0.745">
       <geom name="tray" type="box" size="0.08 0.06 0.005" material="tray" class="prop"/>
     </body>
     <body name="screwdriver" pos="0.30 -0.52 0.755" euler="0 1.5708 0.4">

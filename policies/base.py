@@ -1,0 +1,91 @@
+"""The policy interface: what a robot-side decision plug-in sees and what it returns.
+
+A policy gets one :class:`Observation` per control tick (the arm it may use, the robot's
+body and the path just ahead, speeds, whether the sensor stream is healthy) and returns a
+:class:`Decision`. The trial loop owns the fail-safe: a policy that uses the estimate is
+paused whenever there is no valid estimate, whatever it says.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import ClassVar, Protocol
+
+import numpy as np
+
+from twin.hri.geometry import ArmPoints
+
+
+class Action(StrEnum):
+    GO = "go"
+    PAUSE = "pause"
+    SLOW = "slow"
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A policy's answer for one tick.
+
+    Attributes:
+        action: go, pause or slow.
+        speed_scale: path speed for ``slow`` (0..1); 1 for go, 0 for pause.
+        reason: a short human-readable why, for logs and recordings.
+    """
+
+    action: Action
+    speed_scale: float = 1.0
+    reason: str = ""
+
+    @classmethod
+    def go(cls, reason: str = "clear") -> Decision:
+        return cls(Action.GO, 1.0, reason)
+
+    @classmethod
+    def pause(cls, reason: str) -> Decision:
+        return cls(Action.PAUSE, 0.0, reason)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a policy sees at one control tick (world frame, metres, seconds).
+
+    Attributes:
+        t_s: trial time.
+        arm: the arm the policy may use (the estimate, or the truth for the oracle); None
+            when there is no valid estimate.
+        arm_error_m: the estimate's expected error (the estimator's measured wrist RMSE);
+            0 for the true pose.
+        robot_now: robot capsule segments (K, 2, 3) at this instant.
+        robot_ahead: robot capsule segments along the path just ahead (includes now).
+        robot_speed_mps: end-effector speed.
+        stopping_time_s: time the robot needs to stop from its current speed.
+        sensor_ok: the FSR stream is delivering valid frames (no stall).
+    """
+
+    t_s: float
+    arm: ArmPoints | None
+    arm_error_m: float
+    robot_now: np.ndarray
+    robot_ahead: np.ndarray
+    robot_speed_mps: float
+    stopping_time_s: float
+    sensor_ok: bool
+
+
+class Policy(Protocol):
+    """A robot-side decision plug-in. A new policy is one module in ``policies/``."""
+
+    name: ClassVar[str]
+    #: True: the loop gives the true arm pose (the oracle). False: the estimate.
+    uses_ground_truth: ClassVar[bool]
+    #: True: the loop pauses the robot when the estimate is missing (fail-safe).
+    uses_estimate: ClassVar[bool]
+    #: How far ahead along the path (s) the loop builds ``Observation.robot_ahead``.
+    horizon_s: float
+
+    def reset(self) -> None:
+        """Forget state between trials."""
+
+    def decide(self, obs: Observation) -> Decision:
+        """The decision for this tick."""

@@ -1,0 +1,53 @@
+"""The paper's rule: pause when the arm comes within 150 mm of the robot or its path just
+ahead; resume when clear again, with hysteresis and a minimum dwell."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+from policies.base import Decision, Observation
+from twin.hri.geometry import arm_robot_clearance_m
+
+
+@dataclass
+class PauseResume:
+    """Pause/resume on the estimated arm.
+
+    Args:
+        clearance_m: pause when the arm is closer than this to the robot or its path ahead
+            (the paper's 150 mm, chosen from the estimator's accuracy).
+        resume_clearance_m: resume only once the arm is farther than this (hysteresis).
+        min_dwell_s: stay paused at least this long once paused.
+        horizon_s: how much of the path ahead counts as "the path".
+    """
+
+    clearance_m: float = 0.150
+    resume_clearance_m: float = 0.180
+    min_dwell_s: float = 0.5
+    horizon_s: float = 0.5
+
+    name: ClassVar[str] = "pause_resume"
+    uses_ground_truth: ClassVar[bool] = False
+    uses_estimate: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        self._paused_at: float | None = None
+
+    def reset(self) -> None:
+        self._paused_at = None
+
+    def decide(self, obs: Observation) -> Decision:
+        if obs.arm is None:
+            return Decision.pause("no estimate")
+        clearance = arm_robot_clearance_m(obs.arm, obs.robot_ahead)
+        if self._paused_at is None:
+            if clearance < self.clearance_m:
+                self._paused_at = obs.t_s
+                return Decision.pause(f"arm {clearance * 1000:.0f} mm from the path")
+            return Decision.go(f"clear by {clearance * 1000:.0f} mm")
+        dwelled = obs.t_s - self._paused_at >= self.min_dwell_s
+        if dwelled and clearance > self.resume_clearance_m:
+            self._paused_at = None
+            return Decision.go(f"clear by {clearance * 1000:.0f} mm")
+        return Decision.pause(f"holding: arm {clearance * 1000:.0f} mm from the path")

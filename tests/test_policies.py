@@ -1,0 +1,79 @@
+"""Policies: the paper's pause/resume rule, ISO/TS 15066 SSM, oracle and none."""
+
+import numpy as np
+import pytest
+
+from policies import POLICIES, Action, Observation, make_policy
+from policies.ssm import SpeedSeparation
+from twin.hri.geometry import ArmPoints
+
+# A robot capsule chain along x = 0.5 (a vertical post 0.3 m high).
+ROBOT = np.array([[[0.5, 0.0, 0.8], [0.5, 0.0, 1.1]]])
+
+
+def _obs(t, wrist_x, speed=0.5, arm=True, dx=0.0):
+    # Horizontal forearm along +x at z = 0.95: for wrist_x >= 0.1 the hand tip is at
+    # wrist_x + 0.1 and the surface clearance to the post is 0.27 - wrist_x - dx.
+    off = np.array([dx, 0.0, 0.0])
+    points = ArmPoints(
+        np.array([0.0, 0.0, 1.2]) + off,
+        np.array([0.1, 0.0, 0.95]) + off,
+        np.array([wrist_x, 0.0, 0.95]) + off,
+    )
+    return Observation(
+        t_s=t,
+        arm=points if arm else None,
+        arm_error_m=0.1,
+        robot_now=ROBOT,
+        robot_ahead=ROBOT,
+        robot_speed_mps=speed,
+        stopping_time_s=0.2,
+        sensor_ok=True,
+    )
+
+
+def test_registry_names():
+    assert set(POLICIES) == {"pause_resume", "ssm", "oracle", "none"}
+    with pytest.raises(ValueError, match="unknown policy"):
+        make_policy("nope")
+
+
+def test_pause_resume_pauses_within_150mm_and_resumes_with_hysteresis_and_dwell():
+    p = make_policy("pause_resume")
+    assert p.decide(_obs(0.0, 0.10)).action is Action.GO  # 170 mm
+    assert p.decide(_obs(0.1, 0.20)).action is Action.PAUSE  # 70 mm
+    # Back to 160 mm: inside the hysteresis band (resume above 180 mm), keep holding.
+    assert p.decide(_obs(1.0, 0.11)).action is Action.PAUSE
+    assert p.decide(_obs(1.1, 0.05)).action is Action.GO  # 275 mm, dwell done
+    # Far away but within the minimum dwell since the pause: still holding.
+    p2 = make_policy("pause_resume")
+    p2.decide(_obs(0.0, 0.20))
+    assert p2.decide(_obs(0.2, -0.3)).action is Action.PAUSE
+    assert p2.decide(_obs(0.8, -0.3)).action is Action.GO
+
+
+def test_missing_estimate_pauses():
+    assert make_policy("pause_resume").decide(_obs(0.0, 0.1, arm=False)).action is Action.PAUSE
+    assert make_policy("ssm").decide(_obs(0.0, 0.1, arm=False)).action is Action.PAUSE
+
+
+def test_none_never_stops():
+    p = make_policy("none")
+    assert p.decide(_obs(0.0, 0.3)).action is Action.GO
+
+
+def test_ssm_protective_distance_follows_iso_ts_15066():
+    p = SpeedSeparation(reaction_time_s=0.1, robot_uncertainty_m=0.01)
+    obs = _obs(0.0, 0.0, speed=0.4)
+    # v_h (T_r + T_s) + v_r T_r + v_r T_s / 2 + Z_d + Z_r
+    expected = 1.0 * (0.1 + 0.2) + 0.4 * 0.1 + 0.5 * 0.4 * 0.2 + 0.1 + 0.01
+    assert p.protective_distance_m(1.0, obs) == pytest.approx(expected)
+
+
+def test_ssm_slows_then_stops_as_the_arm_approaches():
+    p = SpeedSeparation()
+    # One second apart, so the hand speed stays human: 0.35 and 0.2 m/s.
+    actions = [
+        p.decide(_obs(float(i), 0.1, dx=dx)).action for i, dx in enumerate([-0.5, -0.15, 0.05])
+    ]
+    assert actions == [Action.GO, Action.SLOW, Action.PAUSE]

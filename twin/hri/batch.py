@@ -1,0 +1,178 @@
+"""Scenario batches: many trials, parallel processes, deterministic and resumable.
+
+A batch folder holds ``batch.json`` (what was asked, seeds, versions) and one
+``trials/<trial_id>.json`` per finished trial (written atomically, so an interrupted batch
+leaves only whole files). Re-running the same command skips the trials that are there.
+A trial's seed depends on the batch seed, the scenario and the trial index, not on the
+policy, so every policy meets the same human motions.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from importlib.metadata import version
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from policies import make_policy
+from twin.errors import TwinError
+from twin.hri.sensing import estimate_stream_for
+from twin.hri.trial import TrialConfig, TrialResult, TrialRunner
+from twin.io import atomic_write_json
+
+_SCENARIO_CODES = {"blocking": 1, "natural": 2}
+
+
+def trial_seed(batch_seed: int, scenario: str, index: int) -> int:
+    """The seed of trial ``index`` of ``scenario`` in a batch seeded ``batch_seed``."""
+    code = _SCENARIO_CODES.get(scenario, sum(scenario.encode()))
+    return int(np.random.SeedSequence([batch_seed, code, index]).generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class BatchSpec:
+    """A batch request (what ``twin trials run`` was asked)."""
+
+    scenario: str
+    trials: int
+    policy: str
+    seed: int
+    checkpoint: str = "default"
+    rerun: bool = False
+
+    def configs(self) -> list[TrialConfig]:
+        return [
+            TrialConfig(self.scenario, i, trial_seed(self.seed, self.scenario, i), self.policy)
+            for i in range(self.trials)
+        ]
+
+
+def trial_path(out_dir: Path, config: TrialConfig) -> Path:
+    return Path(out_dir) / "trials" / f"{config.trial_id}.json"
+
+
+def finished(out_dir: Path, config: TrialConfig) -> bool:
+    """A trial counts as done when its JSON is there and whole."""
+    path = trial_path(out_dir, config)
+    if not path.is_file():
+        return False
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return False
+    return data.get("seed") == config.seed and "outcome" in data
+
+
+# --- worker side ---------------------------------------------------------------------------
+
+_RUNNER: TrialRunner | None = None
+
+
+def _worker_init() -> None:
+    global _RUNNER
+    _RUNNER = TrialRunner()
+
+
+def _run_one(config: TrialConfig, out_dir: str, spec: BatchSpec) -> dict:
+    assert _RUNNER is not None
+    motion, description = _RUNNER.motion_for(config)
+    policy = make_policy(config.policy)
+    stream = (
+        estimate_stream_for(motion, config.seed, spec.checkpoint) if policy.uses_estimate else None
+    )
+    result: TrialResult = _RUNNER.run(config, motion, stream, policy, description)
+    summary = result.summary()
+    if spec.rerun:
+        from twin.record.trial import record_trial
+
+        summary["recording"] = record_trial(result, Path(out_dir), spec)
+    atomic_write_json(trial_path(Path(out_dir), config), summary)
+    return summary
+
+
+# --- driver side ---------------------------------------------------------------------------
+
+
+def _batch_meta(spec: BatchSpec) -> dict:
+    return {
+        "scenario": spec.scenario,
+        "trials": spec.trials,
+        "policy": spec.policy,
+        "seed": spec.seed,
+        "checkpoint": spec.checkpoint,
+        "rerun": spec.rerun,
+        "versions": {d: version(d) for d in ("fmg-twin", "mujoco", "myo-sim", "numpy")},
+    }
+
+
+def run_batch(
+    spec: BatchSpec,
+    out_dir: Path,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
+    """Run (or finish) a batch into ``out_dir``; returns the summaries of all its trials.
+
+    Args:
+        spec: the batch.
+        out_dir: batch folder (created; a finished trial in it is not run again).
+        workers: worker processes.
+        progress: called with (done, total) as trials finish.
+
+    Raises:
+        TwinError: ``out_dir`` holds a batch of another scenario/policy/seed at the same path.
+    """
+    out_dir = Path(out_dir)
+    (out_dir / "trials").mkdir(parents=True, exist_ok=True)
+    meta_path = out_dir / f"batch-{spec.scenario}-{spec.policy}.json"
+    meta = _batch_meta(spec)
+    if meta_path.is_file():
+        old = json.loads(meta_path.read_text())
+        if old.get("seed") != spec.seed:
+            raise TwinError(
+                f"{meta_path} was written for seed {old.get('seed')}, not {spec.seed}: "
+                "use another --out folder or the same seed"
+            )
+    atomic_write_json(meta_path, meta)
+    configs = spec.configs()
+    todo = [c for c in configs if not finished(out_dir, c)]
+    total, done = len(configs), len(configs) - len(todo)
+    if progress:
+        progress(done, total)
+    if todo:
+        workers = max(1, min(workers, len(todo)))
+        ctx = get_context("spawn")  # MuJoCo and torch are not fork-safe after threads start
+        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as pool:
+            futures = [pool.submit(_run_one, c, str(out_dir), spec) for c in todo]
+            for fut in as_completed(futures):
+                fut.result()
+                done += 1
+                if progress:
+                    progress(done, total)
+    return [json.loads(trial_path(out_dir, c).read_text()) for c in configs]
+
+
+def load_trials(out_dir: Path) -> list[dict]:
+    """Every trial summary in a batch folder (all scenarios and policies)."""
+    paths = sorted((Path(out_dir) / "trials").glob("*.json"))
+    if not paths:
+        raise TwinError(
+            f"no trials in {out_dir}/trials: run `twin trials run --out {out_dir}` first"
+        )
+    out = []
+    for p in paths:
+        try:
+            out.append(json.loads(p.read_text()))
+        except json.JSONDecodeError as exc:
+            raise TwinError(f"{p}: not valid JSON ({exc})") from exc
+    return out
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)))

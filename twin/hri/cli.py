@@ -1,0 +1,65 @@
+"""``twin trials run`` and ``twin trials report``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import typer
+from tqdm import tqdm
+
+from twin.hri.batch import BatchSpec, default_workers, load_trials, run_batch
+from twin.hri.report import markdown, table
+from twin.io import atomic_write_bytes, atomic_write_json
+
+app = typer.Typer(
+    help="HRI trials: scenario batches, scoring and the paper's Table IV.", no_args_is_help=True
+)
+
+
+@app.command("run")
+def run(
+    scenario: str = typer.Option(..., help="blocking (session 1) or natural (session 2)."),
+    trials: int = typer.Option(60, help="Number of trials."),
+    policy: str = typer.Option("pause_resume", help="pause_resume, ssm, oracle or none."),
+    workers: int = typer.Option(default_workers(), help="Worker processes."),
+    out: Path = typer.Option(
+        ..., "--out", help="Batch folder (resumable: finished trials are kept)."
+    ),
+    seed: int = typer.Option(
+        0, help="Batch seed: trial seeds derive from it, the scenario and the index."
+    ),
+    checkpoint: str = typer.Option(
+        "default", help="Estimator checkpoint (folder or shipped name)."
+    ),
+    rerun: bool = typer.Option(
+        False, "--rerun/--no-rerun", help="Write a Rerun recording per trial."
+    ),
+) -> None:
+    """Run a headless batch of trials (parallel, deterministic, resumable)."""
+    spec = BatchSpec(scenario, trials, policy, seed, checkpoint, rerun)
+    bar = tqdm(total=trials, desc=f"{scenario}/{policy}", unit="trial")
+
+    def progress(done: int, total: int) -> None:
+        bar.n = done
+        bar.refresh()
+
+    summaries = run_batch(spec, out, workers, progress)
+    bar.close()
+    rows = [r for r in table(summaries)]
+    typer.echo(markdown(rows))
+
+
+@app.command("report")
+def report(
+    batch_dir: Path = typer.Argument(..., help="A folder written by `twin trials run`."),
+    as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
+) -> None:
+    """Table IV per scenario and policy (JSON and Markdown also written into the folder)."""
+    rows = table(load_trials(batch_dir))
+    atomic_write_json(batch_dir / "report.json", {"rows": rows})
+    atomic_write_bytes(batch_dir / "report.md", markdown(rows).encode())
+    if as_json:
+        typer.echo(json.dumps({"rows": rows}))
+    else:
+        typer.echo(markdown(rows))

@@ -1,0 +1,186 @@
+"""Trial scenarios after the paper's HRI demonstration, generated from a seed.
+
+- ``blocking`` (session 1): the user deliberately reaches into the robot's path in front of
+  them, holds the arm there, and withdraws.
+- ``natural`` (session 2): the user picks up a tool or object on the table and puts it
+  down elsewhere, crossing the robot's path on the way or not.
+
+Each trial motion starts with a rest of :data:`PREROLL_S` seconds during which the robot
+waits: the streaming estimator needs a full 128-sample window before its first estimate.
+Targets are wrist positions in the world frame, solved to joint angles on the scene's
+MyoArm and joined by minimum-jerk segments timed from a sampled peak wrist speed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.errors import IKError
+from twin.mocap.motion import ArmMotion
+from twin.scene.drive import REST_ARM_Q_RAD, human_wrist_ik
+from twin.scene.workstation import Workstation
+
+SCENARIOS = ("blocking", "natural")
+PREROLL_S = 1.5
+RATE_HZ = 100.0
+#: Wrist targets above the table top for grasping props (m).
+GRASP_HEIGHT_M = 0.80
+#: Where props may lie and be put down (world x, y), the user's reachable half of the table.
+TABLE_SPOTS_XY = np.array(
+    [[0.30, -0.50], [0.32, 0.12], [0.42, -0.32], [0.28, -0.20], [0.45, 0.05], [0.38, -0.45]]
+)
+
+
+@dataclass(frozen=True)
+class ScenarioMotion:
+    """A trial's human motion and how it was made."""
+
+    motion: ArmMotion
+    scenario: str
+    seed: int
+    description: str
+
+
+def _segment_time(rng: np.random.Generator, distance_m: float) -> float:
+    # Minimum-jerk peak speed is 1.875 x the mean speed; sample a human peak wrist speed.
+    peak = rng.uniform(0.7, 1.5)
+    return max(0.45, 1.875 * distance_m / peak)
+
+
+class _MotionBuilder:
+    """Accumulates joint keyframes with durations and co-contraction levels."""
+
+    def __init__(self, ws: Workstation, rng: np.random.Generator) -> None:
+        self.ws, self.rng = ws, rng
+        self.keys = [REST_ARM_Q_RAD.copy()]
+        self.wrists = [None]
+        self.durations: list[float] = []
+        self.cocon: list[float] = [rng.uniform(0.05, 0.2)]
+
+    def hold(self, seconds: float, cocon: float) -> None:
+        self.keys.append(self.keys[-1].copy())
+        self.wrists.append(self.wrists[-1])
+        self.durations.append(seconds)
+        self.cocon.append(cocon)
+
+    def move_to(self, wrist_target: np.ndarray, cocon: float, name: str) -> None:
+        q = human_wrist_ik(self.ws, wrist_target, q_seed=None, name=name)
+        previous = self.wrists[-1] if self.wrists[-1] is not None else self._rest_wrist()
+        self.keys.append(q)
+        self.wrists.append(np.asarray(wrist_target))
+        self.durations.append(
+            _segment_time(self.rng, float(np.linalg.norm(wrist_target - previous)))
+        )
+        self.cocon.append(cocon)
+
+    def rest(self, cocon: float) -> None:
+        previous = self.wrists[-1] if self.wrists[-1] is not None else self._rest_wrist()
+        self.keys.append(REST_ARM_Q_RAD.copy())
+        self.wrists.append(None)
+        self.durations.append(
+            _segment_time(self.rng, float(np.linalg.norm(self._rest_wrist() - previous)))
+        )
+        self.cocon.append(cocon)
+
+    def _rest_wrist(self) -> np.ndarray:
+        import mujoco
+
+        d = mujoco.MjData(self.ws.model)
+        self.ws.set_human_arm(REST_ARM_Q_RAD, d)
+        mujoco.mj_kinematics(self.ws.model, d)
+        return d.xpos[self.ws.wrist_body_id].copy()
+
+    def build(self, source: dict) -> ArmMotion:
+        t_knots = np.concatenate([[0.0], np.cumsum(self.durations)])
+        t = np.arange(0.0, t_knots[-1] + 1e-9, 1.0 / RATE_HZ)
+        seg = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(self.durations) - 1)
+        u = np.clip((t - t_knots[seg]) / np.asarray(self.durations)[seg], 0.0, 1.0)
+        blend = 10 * u**3 - 15 * u**4 + 6 * u**5
+        keys = np.asarray(self.keys)
+        arm_q = keys[seg] + blend[:, None] * (keys[seg + 1] - keys[seg])
+        cocon = np.asarray(self.cocon)
+        co = cocon[seg] + blend * (cocon[seg + 1] - cocon[seg])
+        return ArmMotion(t, arm_q, co, source)
+
+
+def _retry(build, rng: np.random.Generator, attempts: int = 20):
+    last: IKError | None = None
+    for _ in range(attempts):
+        try:
+            return build(rng)
+        except IKError as exc:  # an unreachable sampled target: draw another
+            last = exc
+    raise IKError(f"no reachable scenario after {attempts} draws: {last}")
+
+
+def blocking_motion(ws: Workstation, seed: int, path_cross_time_s: float) -> ScenarioMotion:
+    """The user reaches into the robot's transit in front of them, holds, and withdraws.
+
+    Args:
+        ws: the workstation.
+        seed: trial seed.
+        path_cross_time_s: when (trial time, after the pre-roll) the robot crosses in front
+            of the user; reaches are timed around it.
+    """
+    rng = np.random.default_rng(seed)
+
+    def build(rng: np.random.Generator) -> ScenarioMotion:
+        b = _MotionBuilder(ws, rng)
+        start = max(0.2, PREROLL_S + path_cross_time_s + rng.uniform(-3.0, 0.5))
+        b.hold(start, b.cocon[0])
+        target = np.array(
+            [rng.uniform(0.38, 0.50), rng.uniform(-0.26, 0.12), rng.uniform(0.88, 1.02)]
+        )
+        b.move_to(target, rng.uniform(0.2, 0.5), "blocking reach")
+        hold = rng.uniform(1.0, 3.5)
+        b.hold(hold, rng.uniform(0.3, 0.7))
+        b.rest(rng.uniform(0.05, 0.2))
+        b.hold(rng.uniform(1.0, 3.0), b.cocon[-1])
+        desc = f"reach to {np.round(target, 2).tolist()} at {start:.1f} s, hold {hold:.1f} s"
+        return ScenarioMotion(
+            b.build({"scenario": "blocking", "seed": seed}), "blocking", seed, desc
+        )
+
+    return _retry(build, rng)
+
+
+def natural_motion(ws: Workstation, seed: int, path_cross_time_s: float) -> ScenarioMotion:
+    """The user moves an object between two spots on the table (crossing the path or not)."""
+    rng = np.random.default_rng(seed)
+
+    def build(rng: np.random.Generator) -> ScenarioMotion:
+        b = _MotionBuilder(ws, rng)
+        start = max(0.2, PREROLL_S + path_cross_time_s + rng.uniform(-4.0, 2.0))
+        b.hold(start, b.cocon[0])
+        i, j = rng.choice(len(TABLE_SPOTS_XY), size=2, replace=False)
+        pick = np.array([*TABLE_SPOTS_XY[i] + rng.normal(0, 0.02, 2), GRASP_HEIGHT_M])
+        place = np.array([*TABLE_SPOTS_XY[j] + rng.normal(0, 0.02, 2), GRASP_HEIGHT_M])
+        b.move_to(pick, rng.uniform(0.15, 0.35), "natural pick")
+        b.hold(rng.uniform(0.3, 0.8), rng.uniform(0.4, 0.8))  # grasp
+        # Carry the object over the table: lift between the spots.
+        via = 0.5 * (pick + place) + np.array([0.0, 0.0, rng.uniform(0.08, 0.2)])
+        b.move_to(via, rng.uniform(0.3, 0.6), "natural carry")
+        b.move_to(place, rng.uniform(0.3, 0.5), "natural place")
+        b.hold(rng.uniform(0.3, 0.8), rng.uniform(0.2, 0.5))  # release
+        b.rest(rng.uniform(0.05, 0.2))
+        b.hold(rng.uniform(1.0, 3.0), b.cocon[-1])
+        desc = (
+            f"move object {np.round(pick[:2], 2).tolist()} -> "
+            f"{np.round(place[:2], 2).tolist()} at {start:.1f} s"
+        )
+        return ScenarioMotion(b.build({"scenario": "natural", "seed": seed}), "natural", seed, desc)
+
+    return _retry(build, rng)
+
+
+def scenario_motion(
+    ws: Workstation, scenario: str, seed: int, path_cross_time_s: float
+) -> ScenarioMotion:
+    """The human motion of one trial of ``scenario`` (blocking or natural)."""
+    if scenario == "blocking":
+        return blocking_motion(ws, seed, path_cross_time_s)
+    if scenario == "natural":
+        return natural_motion(ws, seed, path_cross_time_s)
+    raise ValueError(f"unknown scenario {scenario!r}; choose one of {SCENARIOS}")

@@ -1,0 +1,80 @@
+"""The sensing side of a trial: the simulated FMG device worn in this trial, its stream
+through an FsrSource, and the streaming estimator - the same code path ``twin replay``
+runs on a real device."""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from twin.hri.trial import ArmEstimate
+from twin.mocap.motion import ArmMotion
+
+if TYPE_CHECKING:
+    from twin.devices.source import FsrSource
+
+
+class SourceEstimateStream:
+    """Reads one control tick's frames from an FsrSource and updates the estimator.
+
+    A tick without a valid frame keeps the last estimate until the source declares a
+    stall (no valid frame for >= 50 ms); then ``sensor_ok`` is False and the trial loop's
+    fail-safe pauses the robot.
+
+    Args:
+        source: any FsrSource (simulated, serial, file).
+        estimator: a streaming estimator (``update(counts) -> Estimate | None``, ``reset()``).
+    """
+
+    def __init__(self, source: FsrSource, estimator) -> None:
+        self.source = source
+        self.estimator = estimator
+        self.estimator.reset()
+        self.wrist_error_m = float(estimator.ckpt.uncertainty_m.get("wrist", 0.0))
+        self._last: ArmEstimate | None = None
+
+    def next(self) -> tuple[ArmEstimate | None, bool, np.ndarray | None]:
+        block = self.source.read()
+        counts = None
+        for row in block.counts[block.ok]:
+            counts = row
+            est = self.estimator.update(row)
+            self._last = (
+                None
+                if est is None
+                else ArmEstimate(est.elbow_rel_shoulder_m, est.wrist_rel_shoulder_m)
+            )
+        sensor_ok = not self.source.stalled
+        return (self._last if sensor_ok else None), sensor_ok, counts
+
+
+@cache
+def _device():
+    from twin.fmg.device import SimulatedFsrDevice
+
+    return SimulatedFsrDevice()
+
+
+@cache
+def _estimator(checkpoint: str):
+    from twin.estimation.streaming import StreamingEstimator
+
+    return StreamingEstimator(checkpoint)
+
+
+def trial_frames(motion: ArmMotion, seed: int):
+    """The FSR frames the worn device produces over a trial's motion (donned for the trial)."""
+    device = _device()
+    donning = device.don(seed, session=seed % 1_000_000)
+    frames, _ = device.counts(motion, donning, seed)
+    return frames
+
+
+def estimate_stream_for(motion: ArmMotion, seed: int, checkpoint: str) -> SourceEstimateStream:
+    """A trial's estimate stream: device donned with the trial seed -> SimulatedSource ->
+    streaming estimator loaded from ``checkpoint`` (a folder or a shipped name)."""
+    from twin.devices.source import SimulatedSource
+
+    return SourceEstimateStream(SimulatedSource(trial_frames(motion, seed)), _estimator(checkpoint))
