@@ -23,7 +23,7 @@ def test_scene_info_json_has_the_documented_keys():
     assert info["human"]["dof"] == 38
     assert len(info["human"]["shoulder_pos_m"]) == 3
     assert abs(info["robot_to_user_m"] - 0.72) <= 0.02
-    assert isinstance(info["fsr_sites"], int)
+    assert info["fsr_sites"] == 32
 
 
 def test_info_reports_versions_and_resolution():
@@ -61,8 +61,8 @@ def test_render_writes_a_png(tmp_path):
     assert len(np.unique(np.asarray(img.convert("L")))) > 20
 
 
-def test_demo_prints_distance_and_contacts():
-    result = runner.invoke(app, ["demo", "--json"])
+def test_crossing_demo_prints_distance_and_contacts():
+    result = runner.invoke(app, ["scene", "demo", "--json"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["min_distance_mm"] < 150

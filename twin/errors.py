@@ -23,3 +23,11 @@ class DatasetError(TwinError):
 
 class CheckpointError(TwinError):
     """An estimator checkpoint is missing, malformed or does not match its config."""
+
+
+class DeviceError(TwinError):
+    """The FSR device or its port failed (cannot open, disconnected without reconnect)."""
+
+
+class ViewerError(TwinError):
+    """Rerun's viewer or the browser showing it did not start, load or answer in time."""

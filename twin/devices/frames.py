@@ -86,7 +86,8 @@ class FsrFrames:
 
     @classmethod
     def concatenate(cls, blocks: list[FsrFrames]) -> FsrFrames:
-        """Blocks joined in order; ``t_host_s`` is kept only if every block has it."""
+        """Blocks joined in order; ``t_host_s`` is kept only if every non-empty block has it."""
+        blocks = [b for b in blocks if len(b)]
         if not blocks:
             return cls.empty()
         hosts = [b.t_host_s for b in blocks]

@@ -91,7 +91,7 @@ def _run_one(config: TrialConfig, out_dir: str, spec: BatchSpec) -> dict:
     if spec.rerun:
         from twin.record.trial import record_trial
 
-        summary["recording"] = record_trial(result, Path(out_dir), spec)
+        summary["recording"] = record_trial(result, Path(out_dir), spec, summary)
     atomic_write_json(trial_path(Path(out_dir), config), summary)
     return summary
 
@@ -126,36 +126,47 @@ def run_batch(
         progress: called with (done, total) as trials finish.
 
     Raises:
-        TwinError: ``out_dir`` holds a batch of another scenario/policy/seed at the same path.
+        TwinError: ``out_dir`` holds this scenario and policy for another seed.
     """
+    return run_batches([spec], out_dir, workers, progress)
+
+
+def run_batches(
+    specs: list[BatchSpec],
+    out_dir: Path,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
+    """Several batches in one pool of workers (each worker builds its scene once)."""
     out_dir = Path(out_dir)
     (out_dir / "trials").mkdir(parents=True, exist_ok=True)
-    meta_path = out_dir / f"batch-{spec.scenario}-{spec.policy}.json"
-    meta = _batch_meta(spec)
-    if meta_path.is_file():
-        old = json.loads(meta_path.read_text())
-        if old.get("seed") != spec.seed:
-            raise TwinError(
-                f"{meta_path} was written for seed {old.get('seed')}, not {spec.seed}: "
-                "use another --out folder or the same seed"
-            )
-    atomic_write_json(meta_path, meta)
-    configs = spec.configs()
-    todo = [c for c in configs if not finished(out_dir, c)]
-    total, done = len(configs), len(configs) - len(todo)
+    jobs: list[tuple[TrialConfig, BatchSpec]] = []
+    for spec in specs:
+        meta_path = out_dir / f"batch-{spec.scenario}-{spec.policy}.json"
+        if meta_path.is_file():
+            old = json.loads(meta_path.read_text())
+            if old.get("seed") != spec.seed:
+                raise TwinError(
+                    f"{meta_path} was written for seed {old.get('seed')}, not {spec.seed}: "
+                    "use another --out folder or the same seed"
+                )
+        atomic_write_json(meta_path, _batch_meta(spec))
+        jobs += [(c, spec) for c in spec.configs()]
+    todo = [(c, s) for c, s in jobs if not finished(out_dir, c)]
+    total, done = len(jobs), len(jobs) - len(todo)
     if progress:
         progress(done, total)
     if todo:
         workers = max(1, min(workers, len(todo)))
         ctx = get_context("spawn")  # MuJoCo and torch are not fork-safe after threads start
         with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as pool:
-            futures = [pool.submit(_run_one, c, str(out_dir), spec) for c in todo]
+            futures = [pool.submit(_run_one, c, str(out_dir), s) for c, s in todo]
             for fut in as_completed(futures):
                 fut.result()
                 done += 1
                 if progress:
                     progress(done, total)
-    return [json.loads(trial_path(out_dir, c).read_text()) for c in configs]
+    return [json.loads(trial_path(out_dir, c).read_text()) for c, _ in jobs]
 
 
 def load_trials(out_dir: Path) -> list[dict]:

@@ -1,4 +1,4 @@
-"""``twin trials run`` and ``twin trials report``."""
+"""``twin trials run``, ``twin trials report`` and ``twin trials review`` (twin.record)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,12 @@ from tqdm import tqdm
 from twin.hri.batch import BatchSpec, default_workers, load_trials, run_batch
 from twin.hri.report import markdown, table
 from twin.io import atomic_write_bytes, atomic_write_json
+from twin.record.cli import review
 
 app = typer.Typer(
     help="HRI trials: scenario batches, scoring and the paper's Table IV.", no_args_is_help=True
 )
+app.command("review")(review)
 
 
 @app.command("run")
@@ -63,3 +65,31 @@ def report(
         typer.echo(json.dumps({"rows": rows}))
     else:
         typer.echo(markdown(rows))
+
+
+def demo(
+    out: Path = typer.Option(Path("runs/demo"), "--out", help="Output folder (resumable)."),
+    trials: int = typer.Option(4, help="Trials per scenario and policy."),
+    workers: int = typer.Option(default_workers(), help="Worker processes."),
+    seed: int = typer.Option(0, help="Batch seed."),
+    rerun: bool = typer.Option(True, "--rerun/--no-rerun", help="Write a Rerun recording per trial."),
+    checkpoint: str = typer.Option("default", help="Estimator checkpoint (folder or shipped name)."),
+) -> None:
+    """The main job: both scenarios with the shipped estimator and the oracle, headless."""
+    from twin.hri.demo import DEMO_POLICIES, DEMO_SCENARIOS, run_demo
+
+    n = trials * len(DEMO_POLICIES) * len(DEMO_SCENARIOS)
+    bar = tqdm(total=n, desc="demo trials", unit="trial")
+
+    def progress(done: int, total: int) -> None:
+        bar.n = done
+        bar.refresh()
+
+    result = run_demo(out, trials, workers, seed, rerun, checkpoint, progress)
+    bar.close()
+    typer.echo(markdown(result["rows"]))
+    typer.echo(f"{n} trials in {result['wall_time_s']:.0f} s. Outputs in {out}/:")
+    typer.echo(f"  trials/*.json   one summary per trial;  report.md, report.json   this table")
+    if rerun:
+        typer.echo(f"  recordings/*.rrd   open one with: twin view {out}/recordings/<trial>.rrd")
+        typer.echo(f"  review: twin trials review {out}")

@@ -20,8 +20,9 @@ class SourceEstimateStream:
     """Reads one control tick's frames from an FsrSource and updates the estimator.
 
     A tick without a valid frame keeps the last estimate until the source declares a
-    stall (no valid frame for >= 50 ms); then ``sensor_ok`` is False and the trial loop's
-    fail-safe pauses the robot.
+    stall (no valid frame for >= 50 ms); then ``sensor_ok`` is False, the trial loop's
+    fail-safe pauses the robot, and the estimator's window is emptied: after the gap it
+    must refill with fresh frames before it estimates again.
 
     Args:
         source: any FsrSource (simulated, serial, file).
@@ -46,7 +47,11 @@ class SourceEstimateStream:
                 if est is None
                 else ArmEstimate(est.elbow_rel_shoulder_m, est.wrist_rel_shoulder_m)
             )
-        sensor_ok = not self.source.stalled
+        # A stream that has ended is a sensor that stopped: the same as a stall.
+        sensor_ok = not self.source.stalled and not (len(block) == 0 and self.source.at_end)
+        if not sensor_ok and self.estimator.ready:
+            self.estimator.reset()
+            self._last = None
         return (self._last if sensor_ok else None), sensor_ok, counts
 
 

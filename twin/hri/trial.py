@@ -26,7 +26,7 @@ from twin.scene.task import PickAndPlaceTask
 from twin.scene.workstation import CONTROL_DT_S, Workstation
 
 #: A trial ends when the path is done, or this long after the pre-roll.
-MAX_TRIAL_S = 40.0
+MAX_TRIAL_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -127,6 +127,20 @@ class TrialResult:
         }
 
 
+def hold_until(motion: ArmMotion, end_s: float) -> ArmMotion:
+    """``motion`` extended to ``end_s`` by holding its last pose (same rate)."""
+    if motion.t_s[-1] >= end_s - 1e-9:
+        return motion
+    dt = float(motion.t_s[1] - motion.t_s[0])
+    extra = np.arange(motion.t_s[-1] + dt, end_s + 1e-9, dt)
+    return ArmMotion(
+        np.concatenate([motion.t_s, extra]),
+        np.concatenate([motion.arm_q_rad, np.repeat(motion.arm_q_rad[-1:], len(extra), axis=0)]),
+        np.concatenate([motion.co_contraction, np.full(len(extra), motion.co_contraction[-1])]),
+        motion.source,
+    )
+
+
 def _nan3() -> np.ndarray:
     return np.full(3, np.nan)
 
@@ -149,9 +163,10 @@ class TrialRunner:
         self.path_cross_time_s = float(path.seg_start[path.seg_index.index(transit - 1)])
 
     def motion_for(self, config: TrialConfig) -> tuple[ArmMotion, str]:
-        """The scenario's human motion for a trial."""
+        """The scenario's human motion for a trial, held at its last pose to the longest
+        trial so that the worn device has frames for every tick."""
         made = scenario_motion(self.ws, config.scenario, config.seed, self.path_cross_time_s)
-        return made.motion, made.description
+        return hold_until(made.motion, PREROLL_S + MAX_TRIAL_S), made.description
 
     def run(
         self,

@@ -121,7 +121,8 @@ def render(
     typer.echo(str(out))
 
 
-def demo(
+@app.command("demo")
+def crossing_demo(
     as_json: bool = typer.Option(False, "--json", help="Print the summary as one JSON object."),
 ) -> None:
     """The scripted crossing reach against the moving robot, headless: distance, contacts."""

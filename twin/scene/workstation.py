@@ -1,10 +1,11 @@
 """The workstation scene: table and props (assets/mjcf), the Menagerie Panda and MyoArm.
 
-Composed with MjSpec from three models kept as data:
+Composed with MjSpec from four models kept as data:
 ``assets/mjcf/workstation/workstation.xml`` (furniture, props, mount sites), the Panda
 from ``mujoco-menagerie`` (attached at ``robot_mount`` with prefix ``robot/``) and MyoArm
 from ``myo-sim`` (attached with prefix ``human/`` so that the torso frame lies above the
-world origin, facing +X).
+world origin, facing +X) and the FMG device (``assets/mjcf/fmg_device``: 32 FSR sites on
+the torso and the humerus, :func:`twin.fmg.layout.attach_fmg_device`).
 
 Frames (all right-handed, Z up):
 
@@ -26,6 +27,7 @@ from functools import cached_property
 import mujoco
 import numpy as np
 
+from twin.fmg.layout import attach_fmg_device
 from twin.paths import MJCF_DIR
 from twin.scene import human as human_model
 from twin.scene import robot as robot_model
@@ -82,6 +84,8 @@ def build_workstation_spec(muscles: bool = True) -> mujoco.MjSpec:
     frame_pos = TORSO_POS_WORLD - rot.reshape(3, 3) @ torso_in_arm
     frame = spec.worldbody.add_frame(pos=frame_pos, quat=quat)
     spec.attach(arm, prefix=HUMAN_PREFIX, frame=frame)
+    # The FMG device: harness and strap buttons on the torso, the band on the humerus.
+    attach_fmg_device(spec, prefix=HUMAN_PREFIX)
     # The human is kinematic (qpos written every step): gravity and muscles must not move it.
     for body in spec.bodies:
         if body.name.startswith(HUMAN_PREFIX):

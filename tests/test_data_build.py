@@ -1,0 +1,60 @@
+"""Building a dataset through the generator seam: seeds, workers, determinism, errors.
+
+The generator here is this test's own random-array stand-in for the twin (the real one
+is wired to the FMG device model); it checks the plumbing, not the signals.
+"""
+
+import numpy as np
+import pytest
+
+from twin.data.build import build_dataset, resolve_generator, session_seed
+from twin.data.manifest import load_session, read_manifest
+from twin.data.session import SessionArrays
+from twin.errors import DatasetError
+
+GEN = "test_data_build:random_session"
+
+
+def random_session(user: str, session_index: int, n_samples: int, seed: int) -> SessionArrays:
+    rng = np.random.default_rng(seed)
+    return SessionArrays(
+        np.arange(n_samples) / 100.0,
+        rng.integers(0, 1024, (n_samples, 32)),
+        rng.normal(size=(n_samples, 3)),
+        rng.normal(size=(n_samples, 3)),
+        {"generator_note": f"{user}-{session_index}"},
+    )
+
+
+def short_session(user: str, session_index: int, n_samples: int, seed: int) -> SessionArrays:
+    return random_session(user, session_index, n_samples - 1, seed)
+
+
+def test_build_writes_sessions_and_manifest(tmp_path):
+    m = build_dataset(tmp_path, ["a", "b"], 3, 60, seed=5, generator=GEN, progress=False)
+    assert [e.key for e in m.sessions] == [f"{u}/{k}" for u in "ab" for k in range(3)]
+    assert read_manifest(tmp_path) == m
+    s = load_session(tmp_path, m.sessions[4])
+    assert s.meta["user"] == "b" and s.meta["session_index"] == 1
+    assert s.meta["seed"] == m.sessions[4].seed == session_seed(5, "b", 1)
+    assert s.meta["generator_note"] == "b-1"
+    assert len({e.seed for e in m.sessions}) == 6  # every donning draws its own
+
+
+def test_parallel_build_is_identical_and_order_free(tmp_path):
+    one = build_dataset(tmp_path / "1", ["a", "b"], 2, 50, 3, GEN, workers=1, progress=False)
+    two = build_dataset(tmp_path / "2", ["b", "a"], 2, 50, 3, GEN, workers=2, progress=False)
+    sha_one = {e.key: e.sha256 for e in one.sessions}
+    sha_two = {e.key: e.sha256 for e in two.sessions}
+    assert sha_one == sha_two
+
+
+def test_generator_errors_are_clear(tmp_path):
+    with pytest.raises(DatasetError, match=r"cannot import twin\.no_such_module"):
+        build_dataset(tmp_path, ["a"], 1, 10, 0, "twin.no_such_module:gen", progress=False)
+    with pytest.raises(DatasetError, match="must be given as 'module:function'"):
+        resolve_generator("nocolon")
+    with pytest.raises(DatasetError, match="returned 9 samples for a/0, asked for 10"):
+        build_dataset(tmp_path, ["a"], 1, 10, 0, "test_data_build:short_session", progress=False)
+    with pytest.raises(DatasetError, match="users must be distinct"):
+        build_dataset(tmp_path, ["a", "a"], 1, 10, 0, GEN, progress=False)

@@ -1,0 +1,146 @@
+"""The emulated device over a real pty, read by pyserial: order, loss, faults, pacing."""
+
+import json
+import time
+
+import numpy as np
+import pytest
+
+from twin.devices.emulator import ArrayCounts, DeviceEmulator, EmulatorProcess, run_in_thread
+from twin.devices.frames import FrameStatus, FsrFrames
+from twin.devices.serial_source import SerialSource
+from twin.devices.synthetic import TestPatternGenerator
+from twin.errors import DeviceError
+
+
+def _collect(src: SerialSource, n_rows: int, timeout_s: float) -> FsrFrames:
+    blocks, got = [], 0
+    deadline = time.monotonic() + timeout_s
+    while got < n_rows and time.monotonic() < deadline:
+        b = src.read()
+        blocks.append(b)
+        got += len(b)
+    return FsrFrames.concatenate(blocks)
+
+
+def test_10000_frames_arrive_in_order_none_lost(tmp_path):
+    stats_path = tmp_path / "emu.json"
+    n = 10_000
+    args = ["--frames", str(n), "--rate", "5000", "--seed", "7", "--stats", str(stats_path)]
+    with EmulatorProcess(args) as emu:
+        src = SerialSource(emu.path)
+        try:
+            rows = _collect(src, n, timeout_s=30)
+        finally:
+            src.close()
+        assert emu.wait() == 0
+    sent = json.loads(stats_path.read_text())
+    assert sent["frames_sent"] == n and sent["frames_lost"] == 0
+    assert rows.seq.tolist() == list(range(n))
+    assert (rows.status == FrameStatus.OK).all()
+    assert np.array_equal(rows.counts, TestPatternGenerator(seed=7).counts(0, n))
+    assert src.parser.stats.bytes_discarded == 0
+    assert src.stats()["disconnects"] == 0
+
+
+def test_faults_are_all_counted_and_every_valid_frame_is_delivered(tmp_path):
+    stats_path = tmp_path / "emu.json"
+    n = 10_000
+    spec = "corrupt=0.01,garbage=0.005,stall=3000:200ms,disconnect=6000:300ms,drift=-5000ppm,seed=3"
+    args = ["--frames", str(n), "--rate", "5000", "--faults", spec, "--stats", str(stats_path)]
+    with EmulatorProcess(args) as emu:
+        src = SerialSource(emu.path)
+        try:
+            rows = _collect(src, n, timeout_s=30)
+        finally:
+            src.close()
+        assert emu.wait() == 0
+    sent = json.loads(stats_path.read_text())
+    corrupted = set(sent["seqs_corrupted"])
+    lost = {s for a, b in sent["seqs_lost"] for s in range(a, b + 1)}
+    assert len(corrupted) > 50 and sent["garbage_bursts"] > 20 and len(lost) > 0
+    assert {c["kind"] for c in sent["corrupted"]} == {"crc", "length", "range", "partial"}
+
+    # Every sequence number exactly once, in order.
+    assert rows.seq.tolist() == list(range(n))
+    status = rows.status
+    # Every corrupt frame is counted, at its own sequence number.
+    assert set(np.flatnonzero(status == FrameStatus.CORRUPT).tolist()) == corrupted
+    # Every frame lost while unplugged is reported dropped; nothing else is.
+    assert set(np.flatnonzero(status == FrameStatus.DROPPED).tolist()) == lost
+    # Every valid frame is delivered, with its content.
+    ok = np.flatnonzero(status == FrameStatus.OK)
+    assert set(ok.tolist()) == set(range(n)) - corrupted - lost
+    assert np.array_equal(rows.counts[ok], TestPatternGenerator(seed=0).counts(0, n)[ok])
+    # Resync within one frame: the frame right after each damaged one arrives intact.
+    after = [s + 1 for s in corrupted if s + 1 < n and s + 1 not in corrupted | lost]
+    assert (status[after] == FrameStatus.OK).all()
+    st = src.stats()
+    parser = st["parser"]
+    assert parser["damaged_unattributed"] == 0
+    assert parser["crc_errors"] + parser["partial_frames"] + parser["length_errors"] + parser[
+        "range_errors"
+    ] == len(corrupted)
+    assert st["disconnects"] == 1 and st["reconnects"] == 1
+    assert st["clock"]["drift_ppm"] == pytest.approx(-5000, abs=1000)  # the device runs slow
+
+    # The 200 ms stall is reported 50 ms after the last valid frame, and close to its start.
+    stall = sent["stalls"][0]
+    start = stall["start_monotonic_s"]
+    events = [e for e in st["stall_events"] if abs(e["last_valid_s"] - start) < 0.005]
+    assert len(events) == 1, st["stall_events"]
+    e = events[0]
+    assert 0.050 <= e["detected_s"] - e["last_valid_s"] < 0.060
+    assert e["detected_s"] - start < 0.060
+    assert e["duration_s"] == pytest.approx(0.2, abs=0.03)
+
+
+def test_real_rate_is_paced_without_drift(tmp_path):
+    """100 Hz for 1.5 s: arrivals stay on the k * 10 ms grid (no accumulation)."""
+    n = 150
+    stats_path = tmp_path / "emu.json"
+    with EmulatorProcess(["--frames", str(n), "--stats", str(stats_path)]) as emu:
+        src = SerialSource(emu.path)
+        try:
+            rows = _collect(src, n, timeout_s=10)
+        finally:
+            src.close()
+        assert emu.wait() == 0
+    sent = json.loads(stats_path.read_text())
+    assert sent["rate_hz"] == 100.0
+    assert rows.seq.tolist() == list(range(n))
+    # Offsets of the arrivals from the k * 10 ms grid. The machine is shared, so single
+    # frames may be late; pacing off the monotonic clock means lateness never accumulates
+    # (sleeping one period per frame would add the oversleep of each: ~0.1 ms x 150).
+    off = rows.t_host_s - rows.t_host_s[0] - np.arange(n) * 0.010
+    off -= np.median(off)
+    assert np.median(np.abs(off)) < 0.0015
+    assert abs(np.median(off[-30:]) - np.median(off[:30])) < 0.002  # no drift over 1.5 s
+    assert np.median(np.diff(rows.t_host_s)) == pytest.approx(0.010, abs=0.0005)
+    assert sent["max_lateness_ms"] < 20.0
+    assert np.allclose(np.diff(rows.t_s), 0.010, atol=1e-6)  # device clock: exact period
+
+
+def test_file_source_counts_are_streamed(tmp_path):
+    counts = TestPatternGenerator(seed=9).counts(0, 300)
+    emu = DeviceEmulator(ArrayCounts(counts, "array"), "array", rate_hz=3000.0)
+    path = emu.open()
+    _, result = run_in_thread(emu, 300)
+    src = SerialSource(str(path))
+    try:
+        rows = _collect(src, 300, timeout_s=10)
+    finally:
+        src.close()
+        result()
+        emu.close()
+    assert np.array_equal(rows.counts, counts)
+
+
+def test_no_host_is_an_error_after_the_timeout():
+    emu = DeviceEmulator(TestPatternGenerator(), "synthetic")
+    emu.open()
+    try:
+        with pytest.raises(DeviceError, match="no host opened"):
+            emu.run(10, host_open_timeout_s=0.1)
+    finally:
+        emu.close()

@@ -1,0 +1,117 @@
+"""Wire recordings and NPZ frames: write, read back, replay on the recorded clock."""
+
+import json
+
+import numpy as np
+import pytest
+
+from twin.devices.frames import FrameStatus, FsrFrames
+from twin.devices.protocol import encode_frames
+from twin.devices.recording import (
+    MAGIC,
+    FileSource,
+    RecordingWriter,
+    load_frames_npz,
+    read_recording,
+)
+from twin.errors import InputFormatError
+
+
+def _wire(start: int, n: int) -> bytes:
+    counts = (np.arange(start, start + n)[:, None] + np.arange(32)) % 1024
+    seq = np.arange(start, start + n)
+    return encode_frames(seq, seq * 10_000, counts).tobytes()
+
+
+def _record(path, chunks):
+    with RecordingWriter(path, header={"port": "/dev/test"}, t0_s=100.0) as w:
+        for t, kind, data in chunks:
+            w.write(t, kind, data)
+    return path
+
+
+def test_round_trip_and_atomic_write(tmp_path):
+    path = tmp_path / "a.fmgrec"
+    _record(
+        path, [(100.0, "data", _wire(0, 3)), (100.5, "disconnect", b""), (100.7, "reconnect", b"")]
+    )
+    assert [p.name for p in tmp_path.iterdir()] == ["a.fmgrec"]  # no temp file left
+    header, records = read_recording(path)
+    assert header["format"] == "fmg-twin-wire-recording" and header["port"] == "/dev/test"
+    assert header["crc"] == "CRC-16/CCITT-FALSE"
+    assert [k for k, _, _ in records] == ["data", "disconnect", "reconnect"]
+    assert np.allclose([t for _, t, _ in records], [0.0, 0.5, 0.7])
+    assert records[0][2] == _wire(0, 3)
+
+
+def test_error_discards_the_partial_file(tmp_path):
+    path = tmp_path / "b.fmgrec"
+    with pytest.raises(RuntimeError), RecordingWriter(path) as w:
+        w.write(0.0, "data", b"x")
+        raise RuntimeError("capture failed")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_file_source_replays_stalls_and_link_events_on_the_recorded_clock(tmp_path):
+    chunks = [(100.0 + 0.01 * k, "data", _wire(k, 1)) for k in range(10)]
+    wire10 = _wire(10, 1)
+    chunks.append((100.095, "data", wire10[:30]))  # a frame cut by the unplug
+    chunks.append((100.096, "disconnect", b""))
+    chunks.append((100.3, "reconnect", b""))
+    chunks += [(100.3 + 0.01 * k, "data", _wire(40 + k, 1)) for k in range(5)]
+    src = FileSource(_record(tmp_path / "c.fmgrec", chunks))
+    rows = FsrFrames.concatenate(list(src))
+    assert rows.seq.tolist() == list(range(10)) + list(range(10, 45))
+    assert rows.status[10] == FrameStatus.CORRUPT  # the partial frame, claimed seq 10
+    assert (rows.status[11:40] == FrameStatus.DROPPED).all()
+    st = src.stats()
+    assert st["format"] == "wire" and st["disconnects"] == 1 and st["reconnects"] == 1
+    assert st["parser"]["partial_frames"] == 1
+    assert st["stalls"] == 1
+    stall = st["stall_events"][0]
+    assert stall["last_valid_s"] == pytest.approx(0.09)
+    assert 0.05 <= stall["detected_s"] - stall["last_valid_s"] < 0.05 + 0.011
+    assert stall["duration_s"] == pytest.approx(0.21)
+
+
+def test_truncated_or_foreign_files_are_named_errors(tmp_path):
+    path = _record(tmp_path / "d.fmgrec", [(100.0, "data", _wire(0, 2))])
+    blob = path.read_bytes()
+    (tmp_path / "cut.fmgrec").write_bytes(blob[:-5])
+    with pytest.raises(InputFormatError, match=r"cut.fmgrec: record at byte \d+ is truncated"):
+        read_recording(tmp_path / "cut.fmgrec")
+    (tmp_path / "bad.fmgrec").write_bytes(MAGIC + (7).to_bytes(4, "little") + b"not json")
+    with pytest.raises(InputFormatError, match="not JSON"):
+        FileSource(tmp_path / "bad.fmgrec")
+    other = json.dumps({"format": "other", "version": 1}).encode()
+    (tmp_path / "o.fmgrec").write_bytes(MAGIC + len(other).to_bytes(4, "little") + other)
+    with pytest.raises(InputFormatError, match="expected 'fmg-twin-wire-recording'"):
+        FileSource(tmp_path / "o.fmgrec")
+    with pytest.raises(InputFormatError, match="no such recording"):
+        FileSource(tmp_path / "missing.fmgrec")
+
+
+def test_npz_with_counts_only_is_frames_at_100_hz(tmp_path):
+    counts = np.random.default_rng(0).integers(0, 1024, (25, 32))
+    np.savez(tmp_path / "sim.npz", counts=counts)
+    src = FileSource(tmp_path / "sim.npz")
+    rows = FsrFrames.concatenate(list(src))
+    assert np.array_equal(rows.counts, counts) and rows.seq.tolist() == list(range(25))
+    assert np.allclose(rows.t_s, np.arange(25) * 0.01)
+    assert src.stats()["stalls"] == 0 and src.stats()["format"] == "npz"
+
+
+def test_npz_errors_name_file_and_frame(tmp_path):
+    np.savez(tmp_path / "a.npz", other=np.zeros(3))
+    with pytest.raises(InputFormatError, match=r"a\.npz: no 'counts'"):
+        load_frames_npz(tmp_path / "a.npz")
+    np.savez(tmp_path / "b.npz", counts=np.zeros((4, 31), dtype=np.int64))
+    with pytest.raises(InputFormatError, match=r"\(frames, 32\)"):
+        load_frames_npz(tmp_path / "b.npz")
+    bad = np.zeros((4, 32), dtype=np.int64)
+    bad[2, 3] = 1500
+    np.savez(tmp_path / "c.npz", counts=bad)
+    with pytest.raises(InputFormatError, match=r"c\.npz: frame 2 is marked OK"):
+        load_frames_npz(tmp_path / "c.npz")
+    np.savez(tmp_path / "d.npz", counts=bad, status=np.array([0, 0, 1, 0], dtype=np.uint8))
+    assert load_frames_npz(tmp_path / "d.npz").status.tolist() == [0, 0, 1, 0]

@@ -1,0 +1,79 @@
+"""Metrics in mm (Euclidean RMSE, std, per axis, p90) and checkpoint evaluation."""
+
+import numpy as np
+import pytest
+import torch
+
+from twin.data.build import write_dataset
+from twin.data.normalise import Normaliser
+from twin.data.session import SessionArrays
+from twin.errors import DatasetError
+from twin.estimation.checkpoint import Checkpoint, save_checkpoint
+from twin.estimation.evaluate import evaluate_checkpoint, pose_metrics
+from twin.estimation.registry import build_model
+
+torch.set_num_threads(1)
+
+
+def test_metrics_on_known_errors():
+    true = np.zeros((4, 6))
+    pred = np.zeros((4, 6))
+    pred[:, :3] = [0.003, 0.004, 0.0]  # 5 mm everywhere for the elbow
+    pred[:, 3:] = [[0.01, 0, 0], [0.01, 0, 0], [-0.02, 0, 0], [0.0, 0.0, 0.0]]
+    m = pose_metrics(pred, true)
+    assert m["elbow_rmse_mm"] == pytest.approx(5.0)
+    assert m["elbow_std_mm"] == pytest.approx(0.0, abs=1e-9)
+    assert m["elbow_x_rmse_mm"] == pytest.approx(3.0) and m["elbow_z_rmse_mm"] == 0.0
+    assert m["wrist_rmse_mm"] == pytest.approx(np.sqrt((100 + 100 + 400) / 4))
+    assert m["wrist_mean_mm"] == pytest.approx(10.0)
+    assert m["wrist_std_mm"] == pytest.approx(np.std([10, 10, 20, 0]))
+    assert m["wrist_p90_mm"] == pytest.approx(np.percentile([10, 10, 20, 0], 90))
+    assert m["n_windows"] == 4
+
+
+@pytest.mark.parametrize("name", ["transformer", "dlinear"])
+def test_evaluate_checkpoint(name, tmp_path):
+    rng = np.random.default_rng(0)
+    sessions = [
+        SessionArrays(
+            np.arange(300) / 100.0,
+            rng.integers(300, 700, (300, 32)),
+            rng.normal(size=(300, 3)) * 0.05,
+            rng.normal(size=(300, 3)) * 0.1,
+            {"user": "u0", "session_index": i},
+        )
+        for i in range(3)
+    ]
+    write_dataset(tmp_path / "d", sessions, 0, "test")
+    n = Normaliser.fit(sessions[:1])
+    torch.manual_seed(0)
+    m = build_model(name, 32, 128).eval()
+    record = {"split": {"train": ["u0/0"], "val": ["u0/1"], "test": ["u0/2"]}}
+    save_checkpoint(tmp_path / "ck", Checkpoint(m, name, 32, 128, n, record=record))
+    r = evaluate_checkpoint(tmp_path / "ck", tmp_path / "d")
+    assert r["sessions"] == ["u0/2"] and r["n_windows"] == 300 - 127
+    for key in (
+        "elbow_rmse_mm",
+        "wrist_rmse_mm",
+        "elbow_std_mm",
+        "wrist_std_mm",
+        "elbow_p90_mm",
+        "wrist_y_rmse_mm",
+        "windows_per_s",
+        "inference_ms_per_window",
+    ):
+        assert np.isfinite(r[key]) and r[key] > 0, key
+    # The numbers are those of the eager model on the same windows.
+    x = torch.from_numpy(
+        n.counts(
+            np.stack([sessions[2].counts[e - 127 : e + 1] for e in range(127, 300)]).astype(float)
+        )
+    )
+    with torch.no_grad():
+        pred = n.pose_m(m(x).numpy())
+    true = np.c_[sessions[2].elbow_rel_shoulder_m, sessions[2].wrist_rel_shoulder_m][127:]
+    assert r["elbow_rmse_mm"] == pytest.approx(pose_metrics(pred, true)["elbow_rmse_mm"], rel=1e-4)
+    assert evaluate_checkpoint(tmp_path / "ck", tmp_path / "d", "all")["n_windows"] == 3 * 173
+    write_dataset(tmp_path / "other", [sessions[0]], 0, "test")
+    with pytest.raises(DatasetError, match="use --split all"):
+        evaluate_checkpoint(tmp_path / "ck", tmp_path / "other")

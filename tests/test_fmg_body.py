@@ -1,0 +1,70 @@
+"""Body state of the replayed arm: MuJoCo kinematics, tendons and inverse dynamics."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+
+from twin.fmg.body import BodyState, MyoArmBody
+from twin.mocap.motion import ArmMotion
+
+
+@pytest.fixture(scope="module")
+def body():
+    return MyoArmBody()
+
+
+def _motion(n=60):
+    t = np.arange(n) * 0.01
+    q = np.zeros((n, 7))
+    q[:, 0] = 0.8
+    q[:, 1] = 0.6 + 0.5 * np.sin(2.0 * t)
+    q[:, 3] = 1.2 + 0.6 * np.sin(3.0 * t)
+    q[:, 4] = 0.3 * np.sin(t)
+    return ArmMotion(t, q, np.full(n, 0.2))
+
+
+def test_body_state_carries_no_labels():
+    names = {f.name for f in dataclasses.fields(BodyState)}
+    assert not any("elbow" in n or "wrist" in n or "shoulder" in n for n in names)
+
+
+def test_chunks_equal_the_whole(body):
+    motion = _motion()
+    whole = body.state(motion)
+    part = body.state(motion, 20, 40)
+    np.testing.assert_allclose(part.qacc, whole.qacc[20:40])
+    np.testing.assert_allclose(part.actuator_length, whole.actuator_length[20:40])
+    np.testing.assert_allclose(part.moment, whole.moment[20:40])
+
+
+def test_inverse_dynamics_agrees_with_mj_inverse_on_the_independent_coordinates(body):
+    motion = _motion()
+    st = body.state(motion, 30, 31)
+    m, d = body.model, mujoco.MjData(body.model)
+    d.qpos[:], d.qvel[:], d.qacc[:] = st.qpos[0], st.qvel[0], st.qacc[0]
+    mujoco.mj_inverse(m, d)
+    C = st.coupling_jac[0]
+    # Constraint forces of the couplings do no work along C: the projections agree.
+    np.testing.assert_allclose(C.T @ d.qfrc_inverse, C.T @ st.qfrc_required[0], atol=1e-3)
+    # Actuator lengths and moment arms are MuJoCo's.
+    np.testing.assert_allclose(d.actuator_length, st.actuator_length[0])
+
+
+def test_coupling_jacobian_matches_finite_differences(body):
+    q = np.array([[0.7, 1.0, 0.1, 1.0, 0.0, 0.0, 0.0]])
+    eps = 1e-6
+    jac = body.coupling_jacobian(body.full_qpos(q))[0]
+    k = list(body.independent_qpos).index(
+        body.model.jnt_qposadr[body.model.joint("shoulder_elv_r").id]
+    )
+    dq = np.zeros_like(q)
+    dq[0, 1] = eps
+    fd = (body.full_qpos(q + dq) - body.full_qpos(q - dq))[0] / (2 * eps)
+    np.testing.assert_allclose(jac[:, k], fd, atol=1e-6)
+
+
+def test_short_motion_is_refused(body):
+    with pytest.raises(ValueError, match="at least 3 frames"):
+        body.state(ArmMotion(np.array([0.0, 0.01]), np.zeros((2, 7)), np.zeros(2)))

@@ -1,0 +1,82 @@
+"""``twin fmg simulate / plot / report`` through the real CLI."""
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from twin.cli import app
+from twin.mocap.motion import save_motion_npz
+from twin.mocap.synthetic import generate_motion
+
+runner = CliRunner()
+
+
+def test_simulate_synthetic_writes_counts_labels_and_seed(tmp_path):
+    out = tmp_path / "s.npz"
+    res = runner.invoke(
+        app,
+        [
+            "fmg",
+            "simulate",
+            "--motion",
+            "synthetic:hold",
+            "--seconds",
+            "2",
+            "--session",
+            "3",
+            "--seed",
+            "5",
+            "--out",
+            str(out),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    with np.load(out, allow_pickle=False) as z:
+        assert z["counts"].shape == (200, 32) and z["counts"].dtype == np.uint16
+        assert z["t"].shape == (200,) and np.all(np.diff(z["t"]) > 0)
+        assert z["elbow_rel_shoulder_m"].shape == (200, 3)
+        assert z["wrist_rel_shoulder_m"].shape == (200, 3)
+        assert int(z["seed"]) == 5 and int(z["session"]) == 3
+        meta = json.loads(str(z["meta_json"]))
+    assert meta["donning"]["seed"] == 5 and meta["motion"]["kind"] == "hold"
+    assert not list(tmp_path.glob(".*"))  # atomic write left no temp file
+
+    png = tmp_path / "s.png"
+    res = runner.invoke(app, ["fmg", "plot", str(out), "--out", str(png)])
+    assert res.exit_code == 0, res.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_from_a_motion_file(tmp_path):
+    motion = save_motion_npz(tmp_path / "m.npz", generate_motion("flex", 1.5, 2))
+    out = tmp_path / "f.npz"
+    res = runner.invoke(
+        app, ["fmg", "simulate", "--motion", str(motion), "--seconds", "1", "--out", str(out)]
+    )
+    assert res.exit_code == 0, res.output
+    with np.load(out, allow_pickle=False) as z:
+        assert len(z["t"]) == 101
+
+
+def test_bad_inputs_are_named(tmp_path):
+    res = runner.invoke(
+        app, ["fmg", "simulate", "--motion", str(tmp_path / "none.npz"), "--out", "x.npz"]
+    )
+    assert res.exit_code != 0 and "none.npz" in str(res.exception)
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, t=np.zeros(3))
+    res = runner.invoke(app, ["fmg", "plot", str(bad), "--out", str(tmp_path / "p.png")])
+    assert "missing keys" in str(res.exception)
+
+
+def test_report_writes_ranges_and_sensitivities(tmp_path):
+    res = runner.invoke(app, ["fmg", "report", "--out", str(tmp_path), "--seconds", "5"])
+    assert res.exit_code == 0, res.output
+    rep = json.loads((tmp_path / "report.json").read_text())
+    assert len(rep["channels"]) == 32
+    assert rep["summary"]["all_counts_within_0_1023"]
+    assert rep["summary"]["median_abs_co_contraction_delta_counts"] > 1
+    assert rep["summary"]["median_donning_sd_counts"] > 1
+    assert (tmp_path / "report.md").read_text().startswith("# FMG device report")
+    assert (tmp_path / "counts.png").stat().st_size > 1000

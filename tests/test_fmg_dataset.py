@@ -1,0 +1,20 @@
+"""The dataset seam: twin.fmg.dataset:generate_session gives valid, seeded sessions."""
+
+import numpy as np
+import pytest
+
+from twin.data.build import DEFAULT_GENERATOR, resolve_generator
+from twin.errors import DatasetError
+
+
+def test_generator_resolves_and_makes_a_session():
+    gen = resolve_generator(DEFAULT_GENERATOR)
+    s = gen("train", 2, 150, 7)
+    assert len(s) == 150 and s.counts.shape == (150, 32) and s.counts.dtype == np.uint16
+    assert s.meta["donning"]["session"] == 2 and s.meta["donning"]["seed"] == 7
+    again = gen("train", 2, 150, 7)
+    np.testing.assert_array_equal(s.counts, again.counts)
+    other = gen("train", 3, 150, 7)
+    assert not np.array_equal(s.counts, other.counts)
+    with pytest.raises(DatasetError, match="unknown user"):
+        gen("nobody", 0, 10, 0)

@@ -1,0 +1,78 @@
+"""Tissue mechanics: weights from the model geometry, bulge, hardness, skin displacement."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from twin.fmg.body import MyoArmBody
+from twin.fmg.donning import don
+from twin.fmg.layout import load_layout
+from twin.fmg.muscles import MuscleModel
+from twin.fmg.tissue import TissueModel, point_segment_distance
+from twin.mocap.motion import ArmMotion
+
+
+@pytest.fixture(scope="module")
+def parts():
+    body = MyoArmBody()
+    muscles = MuscleModel(body)
+    layout = load_layout()
+    d = don(layout, 0, 0, np.array([0.0, 0.0, -1.0]), np.array([0.0, 0.0, 1.0]))
+    return body, muscles, layout, TissueModel(body, muscles, layout, d)
+
+
+def _hold(q, cc=0.0, n=5):
+    return ArmMotion(np.arange(n) * 0.01, np.tile(q, (n, 1)), np.full(n, cc))
+
+
+POSE = np.array([1.2, 0.9, 0.0, 1.0, 0.0, 0.0, 0.0])
+
+
+def test_point_segment_distance():
+    a, b = np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0])
+    p = np.array([[0.5, 2.0, 0.0], [-3.0, 4.0, 0.0], [2.0, 0.0, 0.0]])
+    np.testing.assert_allclose(point_segment_distance(p, a, b), [2.0, 5.0, 1.0])
+
+
+def test_band_buttons_see_the_triceps_and_the_back_sees_no_forearm(parts):
+    body, muscles, layout, tissue = parts
+    w = tissue.weights(body.state(_hold(POSE)))[2]
+    names = [muscles.names[j] for j in tissue.group_muscle]
+    for i in layout.indices("arm_band"):
+        tri = max(
+            w[k]
+            for k in range(len(w))
+            if tissue.group_sensor[k] == i and names[k].startswith("TRI")
+        )
+        assert tri > 0.3
+    forearm = {"FCR", "FCU", "ECRL", "ECU", "PT", "PQ", "BRD"}
+    back = set(layout.indices("harness_back"))
+    assert not any(tissue.group_sensor[k] in back and names[k] in forearm for k in range(len(w)))
+
+
+def test_forces_are_non_negative_and_follow_muscles(parts):
+    body, muscles, layout, tissue = parts
+    st = body.state(_hold(POSE))
+    ms = muscles(st)
+    f = tissue.forces_n(st, ms)
+    assert f.shape == (5, 32) and (f >= 0).all()
+    # Contracting the triceps harder (same pose) presses the band's buttons harder.
+    act = ms.activation.copy()
+    force = ms.force_n.copy()
+    for name in ("TRIlong", "TRIlat", "TRImed"):
+        j = muscles.names.index(name)
+        act[:, j] = 0.8
+        force[:, j] = 0.8 * ms.max_force_n[j]
+    harder = tissue.forces_n(st, dataclasses.replace(ms, activation=act, force_n=force))
+    band = layout.indices("arm_band")
+    assert (harder[:, band] > f[:, band] + 0.05).all()
+
+
+def test_moving_scapula_presses_the_harness_and_not_the_band(parts):
+    body, _, layout, tissue = parts
+    rest = tissue.skin_compression_m(body.state(body.rest_motion()))
+    raised = tissue.skin_compression_m(body.state(_hold(np.array([1.2, 1.6, 0, 0.5, 0, 0, 0]))))
+    np.testing.assert_allclose(rest, 0.0, atol=1e-9)
+    assert np.abs(raised[:, layout.indices("arm_band")]).max() == 0.0
+    assert np.abs(raised[:, layout.indices("harness_back")]).max() > 0.003

@@ -1,0 +1,1 @@
+"""Datasets: twin sessions on disk (NPZ + JSON manifest), windows, normalisation, splits."""

@@ -1,0 +1,210 @@
+"""Building a dataset from a session generator, in parallel, with a manifest.
+
+The generator is the seam to the twin: a function that, for a user, a session index (one
+donning of the device), a sample count and a seed, simulates the body and the device and
+returns a :class:`SessionArrays`. ``twin dataset build`` imports it by name, so the FMG
+device model plugs in without this module knowing it.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import importlib
+import platform
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from twin.data.manifest import Manifest, SessionEntry, sha256_file, write_manifest
+from twin.data.session import SessionArrays, write_session
+from twin.devices.frames import SAMPLE_RATE_HZ
+from twin.errors import DatasetError
+
+SessionGenerator = Callable[[str, int, int, int], SessionArrays]
+"""``(user, session_index, n_samples, seed) -> SessionArrays``; the device is re-donned
+for every session index, and everything random derives from ``seed``."""
+
+DEFAULT_GENERATOR = "twin.fmg.dataset:generate_session"
+
+
+def resolve_generator(spec: str) -> SessionGenerator:
+    """Imports a generator from ``module:function``.
+
+    Raises:
+        DatasetError: the module or function cannot be imported.
+    """
+    module_name, _, func_name = spec.partition(":")
+    if not module_name or not func_name:
+        raise DatasetError(f"generator {spec!r} must be given as 'module:function'")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise DatasetError(
+            f"generator {spec!r}: cannot import {module_name} ({exc}); the twin's session "
+            "generator is wired there by the FMG device model"
+        ) from exc
+    func = getattr(module, func_name, None)
+    if not callable(func):
+        raise DatasetError(f"generator {spec!r}: {module_name} has no function {func_name}")
+    return func
+
+
+def session_seed(base_seed: int, user: str, session_index: int) -> int:
+    """A session's seed, independent of the order in which users are listed."""
+    user_key = int.from_bytes(hashlib.sha256(user.encode()).digest()[:4], "little")
+    ss = np.random.SeedSequence([base_seed, user_key, session_index])
+    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def session_file_name(user: str, session_index: int) -> str:
+    """``<user>_s<kkk>.npz``."""
+    return f"{user}_s{session_index:03d}.npz"
+
+
+def _build_one(
+    generator_spec: str, out_dir: str, user: str, k: int, n_samples: int, seed: int
+) -> SessionEntry:
+    generator = resolve_generator(generator_spec)
+    s = generator(user, k, n_samples, seed)
+    if not isinstance(s, SessionArrays):
+        raise DatasetError(f"{generator_spec} returned {type(s).__name__}, not SessionArrays")
+    if len(s) != n_samples:
+        raise DatasetError(
+            f"{generator_spec} returned {len(s)} samples for {user}/{k}, asked for {n_samples}"
+        )
+    s.meta = {**s.meta, "user": user, "session_index": k, "seed": seed}
+    name = session_file_name(user, k)
+    path = Path(out_dir) / name
+    write_session(path, s)
+    return SessionEntry(
+        file=name,
+        user=user,
+        session_index=k,
+        seed=seed,
+        n_samples=n_samples,
+        sha256=sha256_file(path),
+    )
+
+
+def build_dataset(
+    out_dir: Path,
+    users: Sequence[str],
+    n_sessions: int,
+    n_samples: int,
+    seed: int,
+    generator: str = DEFAULT_GENERATOR,
+    workers: int = 1,
+    progress: bool = True,
+) -> Manifest:
+    """Builds ``n_sessions`` x ``n_samples`` per user into ``out_dir`` and writes the manifest.
+
+    Args:
+        out_dir: dataset folder (created; existing session files of the same names are
+            replaced).
+        users: user ids.
+        n_sessions: sessions (donnings) per user.
+        n_samples: samples per session.
+        seed: base seed; each session's seed derives from it, the user and the index.
+        generator: import path ``module:function`` of a :data:`SessionGenerator`.
+        workers: parallel processes (1: in this process).
+        progress: show a progress bar.
+
+    Returns:
+        The manifest written to ``out_dir/manifest.json``.
+    """
+    if not users:
+        raise DatasetError("no users given")
+    if len(set(users)) != len(users):
+        raise DatasetError(f"users must be distinct, got {list(users)}")
+    bad = [u for u in users if not u or "/" in u or u != u.strip()]
+    if bad:
+        raise DatasetError(f"user ids must be non-empty file-safe names, got {bad}")
+    if n_sessions < 1 or n_samples < 1:
+        raise DatasetError("--sessions and --samples must be positive")
+    resolve_generator(generator)  # fail before starting workers
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [
+        (generator, str(out), u, k, n_samples, session_seed(seed, u, k))
+        for u in users
+        for k in range(n_sessions)
+    ]
+    bar = tqdm(total=len(jobs), desc="sessions", unit="session", disable=not progress)
+    entries: list[SessionEntry] = []
+    if workers <= 1:
+        for job in jobs:
+            entries.append(_build_one(*job))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(_build_one, *job) for job in jobs]
+            for fut in as_completed(futures):
+                entries.append(fut.result())
+                bar.update()
+    bar.close()
+    order = {(u, k): i for i, (_, _, u, k, _, _) in enumerate(jobs)}
+    entries.sort(key=lambda e: order[(e.user, e.session_index)])
+    manifest = Manifest(
+        sessions=entries,
+        seed=seed,
+        generator=generator,
+        sample_rate_hz=SAMPLE_RATE_HZ,
+        versions=package_versions(),
+        created_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+    )
+    write_manifest(out, manifest)
+    return manifest
+
+
+def write_dataset(
+    out_dir: Path, sessions: Sequence[SessionArrays], seed: int, generator: str
+) -> Manifest:
+    """Writes in-memory sessions (e.g. converted recordings) as a dataset folder.
+
+    Each session's ``meta`` must name its ``user`` and ``session_index``; its ``seed`` is
+    recorded when present (else -1).
+
+    Raises:
+        DatasetError: a session lacks its user or index, or two share them.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    entries = []
+    for i, s in enumerate(sessions):
+        try:
+            user, k = str(s.meta["user"]), int(s.meta["session_index"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DatasetError(f"session {i}: meta must hold 'user' and 'session_index'") from exc
+        name = session_file_name(user, k)
+        write_session(out / name, s)
+        seed_k = int(s.meta.get("seed", -1))
+        entries.append(SessionEntry(name, user, k, seed_k, len(s), sha256_file(out / name)))
+    if len({e.key for e in entries}) != len(entries):
+        raise DatasetError("two sessions share a user and session_index")
+    manifest = Manifest(
+        sessions=entries,
+        seed=seed,
+        generator=generator,
+        sample_rate_hz=SAMPLE_RATE_HZ,
+        versions=package_versions(),
+        created_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+    )
+    write_manifest(out, manifest)
+    return manifest
+
+
+def package_versions() -> dict[str, str]:
+    """Versions that decide what a build produces."""
+    import importlib.metadata as md
+
+    versions = {"python": platform.python_version(), "numpy": np.__version__}
+    for dist in ("fmg-twin", "mujoco", "myo-sim"):
+        try:
+            versions[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            versions[dist] = "not installed"
+    return versions

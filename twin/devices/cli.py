@@ -1,0 +1,278 @@
+"""``twin emulate-device``, ``twin record-device`` and ``twin replay``."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from twin.devices.emulator import ArrayCounts, DeviceEmulator
+from twin.devices.faults import FaultSpec
+from twin.devices.frames import SAMPLE_RATE_HZ, FsrFrames
+from twin.devices.hil import (
+    FailSafeOnlyPolicy,
+    HilLoop,
+    NoEstimator,
+    resolve_estimator,
+    resolve_policy,
+)
+from twin.devices.protocol import BAUD_RATE
+from twin.devices.recording import MAGIC, FileSource, RecordingWriter, load_frames_npz
+from twin.devices.serial_source import SerialSource
+from twin.devices.source import FsrSource
+from twin.devices.synthetic import TestPatternGenerator
+from twin.errors import InputFormatError, TwinError
+
+STATUS_PERIOD_S = 0.5
+
+
+def emulate_device(
+    pty: Annotated[
+        bool,
+        typer.Option("--pty", help="Serve the device on a pseudo-terminal (the only transport)."),
+    ] = False,
+    source: Annotated[
+        str,
+        typer.Option(
+            help="'synthetic' = the seeded test-pattern generator (not a body model), or FILE: "
+            "a wire recording (.fmgrec) or an NPZ with 'counts' (frames x 32)."
+        ),
+    ] = "synthetic",
+    frames: Annotated[
+        int | None,
+        typer.Option(help="Frames to send (default: all of FILE; synthetic: until Ctrl-C)."),
+    ] = None,
+    faults: Annotated[
+        str | None,
+        typer.Option(
+            help="Fault SPEC (docs/protocol.md), e.g. "
+            "corrupt=0.01,garbage=0.005,stall=500:200ms,disconnect=800,seed=3."
+        ),
+    ] = None,
+    stats: Annotated[
+        Path | None, typer.Option(help="Write what was sent and broken to this JSON file.")
+    ] = None,
+    rate: Annotated[
+        float, typer.Option(help="Frames per second (the device: 100).")
+    ] = SAMPLE_RATE_HZ,
+    seed: Annotated[int, typer.Option(help="Seed of the synthetic test pattern.")] = 0,
+    link: Annotated[
+        Path | None,
+        typer.Option(help="Stable path to create (symlink to the pty); default a temp dir."),
+    ] = None,
+) -> None:
+    """Emulate the FMG device on a pty: prints the port path first, then streams at --rate Hz.
+
+    Streaming starts when a host opens the port. The path is a symlink that survives an
+    emulated disconnect (like /dev/serial/by-id).
+    """
+    if not pty:
+        raise TwinError("emulate-device needs --pty (the only transport it offers)")
+    spec = FaultSpec.parse(faults)
+    counts_source, name, available = _emulator_source(source, seed)
+    n = frames if frames is not None else available
+    if n is not None and available is not None and n > available:
+        raise InputFormatError(f"{source}: --frames {n} asked, the file has {available} frames")
+    emulator = DeviceEmulator(counts_source, name, rate_hz=rate, faults=spec, link=link)
+    previous = signal.signal(signal.SIGTERM, lambda *_: emulator.stop())
+    try:
+        path = emulator.open()
+        print(path, flush=True)
+        typer.echo(f"emulated FMG device on {emulator.stats()['ptys'][-1]} -> {path}", err=True)
+        try:
+            result = emulator.run(n)
+        except KeyboardInterrupt:
+            result = emulator.stats()
+            result["stopped_early"] = True
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        emulator.close()
+    if stats is not None:
+        write_json_atomic(stats, result)
+    typer.echo(
+        f"sent {result['frames_sent']} frames, lost {result['frames_lost']}, corrupted "
+        f"{len(result['seqs_corrupted'])}, garbage {result['garbage_bytes']} B",
+        err=True,
+    )
+
+
+def record_device(
+    port: Annotated[str, typer.Option(help="Serial port path, pty or pyserial URL.")],
+    out: Annotated[
+        Path, typer.Option(help="The wire recording to write (.fmgrec, docs/protocol.md).")
+    ],
+    frames: Annotated[
+        int | None, typer.Option(help="Stop after this many frames (ok + corrupt + dropped).")
+    ] = None,
+    duration_s: Annotated[float | None, typer.Option(help="Stop after this many seconds.")] = None,
+    baud: Annotated[int, typer.Option(help="Line rate.")] = BAUD_RATE,
+    stats: Annotated[
+        Path | None, typer.Option(help="Also write the final stats to this JSON file.")
+    ] = None,
+) -> None:
+    """Capture a device stream to a wire recording, with a live status line on stderr."""
+    writer = RecordingWriter(out, header={"port": port, "baudrate": baud})
+    with writer:
+        src = SerialSource(port, baudrate=baud, tap=writer.write)
+        rows = 0
+        start = time.monotonic()
+        next_status = start + STATUS_PERIOD_S
+        try:
+            while (frames is None or rows < frames) and (
+                duration_s is None or time.monotonic() - start < duration_s
+            ):
+                rows += len(src.read())
+                if time.monotonic() >= next_status:
+                    next_status += STATUS_PERIOD_S
+                    _status_line(src, start)
+        except KeyboardInterrupt:
+            pass  # Ctrl-C ends a capture; the recording is kept
+        finally:
+            src.close()
+    _status_line(src, start)
+    sys.stderr.write("\n")
+    result = {
+        "out": str(out),
+        "records": writer.records,
+        "wall_s": time.monotonic() - start,
+        **src.stats(),
+    }
+    if stats is not None:
+        write_json_atomic(stats, result)
+    typer.echo(json.dumps(result, indent=2))
+
+
+def replay(
+    port: Annotated[
+        str | None, typer.Option(help="Live: serial port path, pty or pyserial URL.")
+    ] = None,
+    file: Annotated[
+        Path | None, typer.Option(help="Recorded: a wire recording or an NPZ of frames.")
+    ] = None,
+    frames: Annotated[
+        int | None, typer.Option(help="Stop after this many frames (ok + corrupt + dropped).")
+    ] = None,
+    json_out: Annotated[bool, typer.Option("--json", help="Print only the stats JSON.")] = False,
+    estimator: Annotated[
+        str,
+        typer.Option(
+            help="Streaming estimator: a checkpoint folder or shipped name (twin.estimation), "
+            "or 'none', a PLACEHOLDER until a checkpoint ships: no pose estimate, so decisions "
+            "reflect stream health only (JSON: estimator none)."
+        ),
+    ] = NoEstimator.name,
+    policy: Annotated[
+        str,
+        typer.Option(
+            help="Stream-level policy (decides on estimate, stalled). 'failsafe-only' is a "
+            "PLACEHOLDER: always go, paused only by the fail-safe rule (stall, no valid frame, "
+            "non-finite estimate). The trial policies of policies/ need the robot's state and "
+            "run in twin trials."
+        ),
+    ] = FailSafeOnlyPolicy.name,
+    max_wall_s: Annotated[
+        float | None, typer.Option(help="Live: stop after this many seconds.")
+    ] = None,
+    baud: Annotated[int, typer.Option(help="Line rate (live).")] = BAUD_RATE,
+    rerun: Annotated[
+        Path | None, typer.Option(help="Also write a Rerun recording (.rrd) of the replay.")
+    ] = None,
+) -> None:
+    """Run the streaming estimator and a policy on a live or recorded stream; ends with stats JSON.
+
+    JSON keys: frames_ok, frames_corrupt, frames_dropped, stalls, decisions, plus
+    pause_reasons, estimator, policy, latency_ms (live) and the source's own stats.
+    """
+    if (port is None) == (file is None):
+        raise TwinError("replay needs exactly one of --port PATH or --file FILE")
+    est = resolve_estimator(estimator)
+    pol = resolve_policy(policy)
+    src: FsrSource = SerialSource(port, baudrate=baud) if port is not None else FileSource(file)  # type: ignore[arg-type]
+    if rerun is not None:
+        from twin.record.replay import TapSource, record_replay
+
+        src = TapSource(src)  # type: ignore[assignment]
+    loop = HilLoop(
+        src, est, pol, estimator_name=estimator, policy_name=policy, keep_log=rerun is not None
+    )
+    try:
+        result = loop.run(max_frames=frames, max_wall_s=max_wall_s)
+    except KeyboardInterrupt:
+        result = loop.stats()
+    finally:
+        src.close()
+    if rerun is not None:
+        result["recording"] = record_replay(src, loop.log, rerun, str(port or file))  # type: ignore[arg-type]
+    if not json_out:
+        typer.echo(
+            f"frames ok {result['frames_ok']}, corrupt {result['frames_corrupt']}, dropped "
+            f"{result['frames_dropped']}, stalls {result['stalls']}; decisions "
+            f"{result['decisions']} (estimator {estimator}, policy {policy})",
+            err=True,
+        )
+    typer.echo(json.dumps(result, indent=None if json_out else 2))
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write JSON through a temp file in the same folder and os.replace."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def register(app: typer.Typer) -> None:
+    """Add the device commands to the root ``twin`` app."""
+    app.command("emulate-device")(emulate_device)
+    app.command("record-device")(record_device)
+    app.command("replay")(replay)
+
+
+def _emulator_source(source: str, seed: int) -> tuple[Any, str, int | None]:
+    """(counts source, its name, frames available or None for unbounded)."""
+    if source == "synthetic":
+        return TestPatternGenerator(seed=seed), f"synthetic test pattern (seed={seed})", None
+    path = Path(source)
+    if not path.is_file():
+        raise InputFormatError(f"--source {source!r}: expected 'synthetic' or an existing file")
+    with open(path, "rb") as f:
+        is_wire = f.read(len(MAGIC)) == MAGIC
+    if is_wire:
+        src = FileSource(path)
+        blocks = list(src)
+        frames = FsrFrames.concatenate(blocks)
+    else:
+        frames = load_frames_npz(path)
+    counts = frames.counts[frames.ok]
+    if len(counts) == 0:
+        raise InputFormatError(f"{path}: no valid frames to emulate")
+    return ArrayCounts(counts, str(path)), str(path), len(counts)
+
+
+def _status_line(src: SerialSource, start: float) -> None:
+    elapsed = max(time.monotonic() - start, 1e-9)
+    p = src.parser.stats
+    sys.stderr.write(
+        f"\r{src.frames_ok / elapsed:7.1f} Hz | ok {src.frames_ok} corrupt {src.frames_corrupt} "
+        f"dropped {src.frames_dropped} | crc {p.crc_errors} partial {p.partial_frames} len "
+        f"{p.length_errors} range {p.range_errors} | discarded {p.bytes_discarded} B | stalls "
+        f"{len(src.stall.events)} | reconnects {src.reconnects}   "
+    )
+    sys.stderr.flush()
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False)
+register(app)
+
+if __name__ == "__main__":
+    try:
+        app()
+    except TwinError as exc:
+        typer.secho(f"error: {exc}", err=True, fg=typer.colors.RED)
+        sys.exit(2)

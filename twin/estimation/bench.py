@@ -1,0 +1,180 @@
+"""Latency and throughput measurements of the estimators (used by ``twin bench`` and
+``benchmarks/estimation_*.py``).
+
+Inputs are random counts drawn around the checkpoint's normaliser (mean + std * N(0, 1),
+clipped to the ADC range), so the model sees inputs of realistic scale. Without a
+checkpoint (none trained yet), a paper-config TST initialised with the seed stands in,
+with a normaliser of mean 512 and std 100 counts: timings do not depend on the weights.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from twin.data.normalise import Normaliser
+from twin.devices.frames import ADC_MAX_COUNT, N_CHANNELS
+from twin.errors import CheckpointError
+from twin.estimation import transformer
+from twin.estimation.checkpoint import CHECKPOINTS_DIR, Checkpoint, load_checkpoint
+from twin.estimation.fast import FastTST
+from twin.estimation.onnx_export import export_onnx, onnx_session
+from twin.estimation.registry import build_model
+
+
+@dataclass
+class BenchModel:
+    """The checkpoint measured and how it was obtained."""
+
+    ckpt: Checkpoint
+    label: str
+
+
+def bench_model(checkpoint: str | Path | None, seed: int = 0) -> BenchModel:
+    """The given checkpoint; else ``default`` if shipped; else a seeded untrained TST."""
+    if checkpoint is not None:
+        return BenchModel(load_checkpoint(checkpoint), str(checkpoint))
+    if (CHECKPOINTS_DIR / "default").is_dir():
+        return BenchModel(load_checkpoint("default"), "default")
+    torch.manual_seed(seed)
+    model = build_model("transformer", N_CHANNELS, 128).eval()
+    normaliser = Normaliser(
+        counts_mean=np.full(N_CHANNELS, 512.0),
+        counts_std=np.full(N_CHANNELS, 100.0),
+        pose_mean_m=np.zeros(6),
+        pose_std_m=np.full(6, 0.1),
+        n_samples=0,
+    )
+    ckpt = Checkpoint(model, "transformer", N_CHANNELS, 128, normaliser)
+    return BenchModel(ckpt, f"untrained paper-config transformer (seed {seed})")
+
+
+def random_counts(normaliser: Normaliser, shape: tuple[int, ...], seed: int) -> np.ndarray:
+    """Counts around the normaliser's statistics, rounded and clipped to the ADC range."""
+    z = np.random.default_rng(seed).standard_normal(shape)
+    counts = normaliser.counts_mean + normaliser.counts_std * z
+    return np.clip(np.rint(counts), 0, ADC_MAX_COUNT)
+
+
+def _percentiles_ms(times_s: list[float]) -> tuple[float, float]:
+    p50, p99 = np.percentile(np.asarray(times_s) * 1000.0, [50, 99])
+    return float(p50), float(p99)
+
+
+def latency(
+    checkpoint: str | Path | None = None, n: int = 2000, seed: int = 0, onnx_dir: Path | None = None
+) -> dict[str, Any]:
+    """Batch-1 latency on one thread: eager PyTorch, the fast path, and ONNX Runtime.
+
+    Each path runs ``n`` windows after a warm-up, in this one process and run. Eager and
+    ONNX get pre-normalised tensors; the fast path takes raw counts (normaliser folded).
+
+    Returns:
+        ``eager_p50_ms``, ``eager_p99_ms``, ``fast_p50_ms``, ``fast_p99_ms``,
+        ``onnx_p50_ms``, ``onnx_p99_ms``, ``threads`` (1), ``speedup_p50``, ``n``,
+        ``model``, ``fast_max_abs_diff_m`` (fast against eager over the windows).
+    """
+    torch.set_num_threads(1)
+    bm = bench_model(checkpoint, seed)
+    ckpt = bm.ckpt
+    if not isinstance(ckpt.model, transformer.Model):
+        raise CheckpointError(f"the fast path is for the transformer, not {ckpt.name}")
+    windows = random_counts(ckpt.normaliser, (64, ckpt.window, N_CHANNELS), seed)
+    x_norm = torch.from_numpy(ckpt.normaliser.counts(windows))
+    fast = FastTST(ckpt.model, ckpt.normaliser)
+    model = ckpt.model.eval()
+
+    def run(fn: Any) -> list[float]:
+        for i in range(50):
+            fn(i % len(windows))
+        times = []
+        for i in range(n):
+            t0 = time.perf_counter()
+            fn(i % len(windows))
+            times.append(time.perf_counter() - t0)
+        return times
+
+    with torch.inference_mode():
+        eager_t = run(lambda i: model(x_norm[i : i + 1]))
+        eager_out = ckpt.normaliser.pose_m(model(x_norm).numpy())
+    fast_t = run(lambda i: fast.forward(windows[i]))
+    fast_out = np.stack([fast.forward(w) for w in windows])
+    out: dict[str, Any] = {"model": bm.label, "threads": 1, "n": n}
+    out["eager_p50_ms"], out["eager_p99_ms"] = _percentiles_ms(eager_t)
+    out["fast_p50_ms"], out["fast_p99_ms"] = _percentiles_ms(fast_t)
+    if onnx_dir is not None:
+        session = onnx_session(export_onnx(model, Path(onnx_dir) / "model.onnx", ckpt.window))
+        xs = x_norm.numpy()
+        onnx_t = run(lambda i: session.run(["pose"], {"x": xs[i : i + 1]}))
+        out["onnx_p50_ms"], out["onnx_p99_ms"] = _percentiles_ms(onnx_t)
+    out["speedup_p50"] = out["eager_p50_ms"] / out["fast_p50_ms"]
+    out["fast_max_abs_diff_m"] = float(np.abs(fast_out - eager_out).max())
+    return out
+
+
+def throughput(
+    checkpoint: str | Path | None = None,
+    threads: int = 2,
+    n_windows: int = 4096,
+    seed: int = 0,
+    batch: int = 256,
+) -> dict[str, Any]:
+    """Offline windows per second on ``threads`` threads: eager batched, and the fast path.
+
+    The fast path splits the windows into ``threads`` parts, each on its own
+    :class:`FastTST` in a forked worker process (one BLAS and torch thread each; Python
+    threads would serialise on the GIL between the many small numpy calls).
+
+    Returns:
+        ``eager_windows_per_s``, ``fast_windows_per_s``, ``threads``, ``n_windows``,
+        ``batch``, ``model``.
+    """
+    torch.set_num_threads(threads)
+    bm = bench_model(checkpoint, seed)
+    ckpt = bm.ckpt
+    windows = random_counts(ckpt.normaliser, (n_windows, ckpt.window, N_CHANNELS), seed)
+    x_norm = torch.from_numpy(ckpt.normaliser.counts(windows))
+    model = ckpt.model.eval()
+    with torch.inference_mode():
+        model(x_norm[:batch])
+        t0 = time.perf_counter()
+        for i in range(0, n_windows, batch):
+            model(x_norm[i : i + batch])
+        eager_s = time.perf_counter() - t0
+    out: dict[str, Any] = {
+        "model": bm.label,
+        "threads": threads,
+        "n_windows": n_windows,
+        "batch": batch,
+        "eager_windows_per_s": n_windows / eager_s,
+    }
+    if isinstance(model, transformer.Model):
+        out["fast_windows_per_s"] = _fast_throughput(ckpt, windows.astype(np.float32), threads)
+    return out
+
+
+_worker_ckpt: Checkpoint | None = None
+
+
+def _fast_part(part: np.ndarray) -> np.ndarray:
+    torch.set_num_threads(1)
+    if _worker_ckpt is None:
+        raise RuntimeError("_fast_part runs in workers forked by _fast_throughput")
+    return FastTST(_worker_ckpt.model, _worker_ckpt.normaliser).forward_batch(part)
+
+
+def _fast_throughput(ckpt: Checkpoint, windows: np.ndarray, workers: int) -> float:
+    """Windows/s of the fast path over ``workers`` forked processes (pool start excluded)."""
+    global _worker_ckpt
+    _worker_ckpt = ckpt
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        pool.map(_fast_part, [windows[:4]] * workers)  # warm up every worker
+        t0 = time.perf_counter()
+        pool.map(_fast_part, np.array_split(windows, workers))
+        return len(windows) / (time.perf_counter() - t0)

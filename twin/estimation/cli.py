@@ -1,0 +1,93 @@
+"""``twin train``, ``twin evaluate`` and ``twin bench latency|throughput``."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import typer
+
+bench_app = typer.Typer(
+    help="Benchmarks (estimation latency and throughput).", no_args_is_help=True
+)
+
+
+def train(
+    model: str = typer.Option(
+        ..., help="transformer, fcnn, cnn1d, dlinear, cnn_lstm, tsmixer, itransformer or ridge."
+    ),
+    data: Path = typer.Option(..., help="Dataset folder (manifest.json + sessions)."),
+    out: Path = typer.Option(..., help="Checkpoint folder to write."),
+    seed: int = typer.Option(0, help="Seed of init, dropout, batches, masks and split."),
+    config: Path | None = typer.Option(None, help="JSON file of training hyper-parameters."),
+    threads: int | None = typer.Option(None, help="torch threads (default: the config's)."),
+    progress: bool = typer.Option(True, help="Show progress bars."),
+) -> None:
+    """Trains an estimator with early stopping on the validation sessions."""
+    from twin.estimation.train import load_train_config, train_model
+
+    cfg = load_train_config(config, {"threads": threads} if threads else None)
+    _, metrics = train_model(model, data, out, seed, cfg, progress)
+    typer.echo(json.dumps({"checkpoint": str(out), "metrics": metrics}, indent=2))
+
+
+def evaluate(
+    checkpoint: str = typer.Option(..., help="Checkpoint folder or shipped name (default)."),
+    data: Path = typer.Option(..., help="Dataset folder."),
+    split: str = typer.Option("test", help="test, val, train (the checkpoint's) or all."),
+    threads: int = typer.Option(1, help="Threads."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Per-joint Euclidean RMSE (mm), std, per-axis RMSE, 90th percentile, speed."""
+    from twin.estimation.evaluate import evaluate_checkpoint
+
+    result = evaluate_checkpoint(checkpoint, data, split, threads)
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    for joint in ("elbow", "wrist"):
+        typer.echo(
+            f"{joint}: RMSE {result[f'{joint}_rmse_mm']:.1f} mm "
+            f"(std {result[f'{joint}_std_mm']:.1f}, p90 {result[f'{joint}_p90_mm']:.1f})"
+        )
+    typer.echo(f"{result['n_windows']} windows, {result['windows_per_s']:.0f} windows/s")
+
+
+@bench_app.command("latency")
+def latency(
+    checkpoint: str | None = typer.Option(
+        None, help="Checkpoint (default: shipped default, else an untrained paper-config TST)."
+    ),
+    n: int = typer.Option(2000, help="Windows timed per path."),
+    onnx: bool = typer.Option(True, help="Also time ONNX Runtime (1 thread)."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Batch-1 latency on 1 thread: eager PyTorch vs the fast path, in the same run."""
+    from twin.estimation.bench import latency as run_latency
+
+    with tempfile.TemporaryDirectory() as tmp:
+        result = run_latency(checkpoint, n, onnx_dir=Path(tmp) if onnx else None)
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    for k, v in result.items():
+        typer.echo(f"{k:22s} {v:.4g}" if isinstance(v, float) else f"{k:22s} {v}")
+
+
+@bench_app.command("throughput")
+def throughput(
+    checkpoint: str | None = typer.Option(None, help="As for latency."),
+    threads: int = typer.Option(2, help="Threads."),
+    windows: int = typer.Option(4096, help="Random windows to evaluate."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Offline windows per second: eager batched vs the fast path."""
+    from twin.estimation.bench import throughput as run_throughput
+
+    result = run_throughput(checkpoint, threads, windows)
+    if as_json:
+        typer.echo(json.dumps(result, indent=2))
+        return
+    for k, v in result.items():
+        typer.echo(f"{k:22s} {v:.4g}" if isinstance(v, float) else f"{k:22s} {v}")

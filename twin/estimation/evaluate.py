@@ -1,0 +1,145 @@
+"""Offline evaluation: per-joint Euclidean errors in mm, per-axis RMSE, percentiles, speed."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from twin.data.manifest import load_session, read_manifest
+from twin.data.normalise import Normaliser
+from twin.data.windows import TEST_STRIDE, WindowSet
+from twin.errors import DatasetError
+from twin.estimation import transformer
+from twin.estimation.checkpoint import Checkpoint, load_checkpoint
+from twin.estimation.fast import FastTST
+
+JOINTS = ("elbow", "wrist")
+AXES = ("x", "y", "z")
+
+
+def pose_metrics(pred_m: np.ndarray, true_m: np.ndarray) -> dict[str, float]:
+    """Errors of predicted against true poses (N, 6) = [elbow xyz, wrist xyz] in metres.
+
+    Returns:
+        ``<joint>_rmse_mm`` (root mean square of the Euclidean error), ``<joint>_mean_mm``,
+        ``<joint>_std_mm`` (std of the Euclidean error), ``<joint>_p90_mm``,
+        ``<joint>_<axis>_rmse_mm`` and ``n_windows``.
+    """
+    err_mm = (np.asarray(pred_m) - np.asarray(true_m)) * 1000.0
+    out: dict[str, float] = {"n_windows": len(err_mm)}
+    for j, joint in enumerate(JOINTS):
+        e = err_mm[:, 3 * j : 3 * j + 3]
+        dist = np.linalg.norm(e, axis=1)
+        out[f"{joint}_rmse_mm"] = float(np.sqrt(np.mean(dist**2)))
+        out[f"{joint}_mean_mm"] = float(dist.mean())
+        out[f"{joint}_std_mm"] = float(dist.std())
+        out[f"{joint}_p90_mm"] = float(np.percentile(dist, 90))
+        for a, axis in enumerate(AXES):
+            out[f"{joint}_{axis}_rmse_mm"] = float(np.sqrt(np.mean(e[:, a] ** 2)))
+    return out
+
+
+@torch.no_grad()
+def predict_windows(
+    ckpt: Checkpoint, windows: WindowSet, batch_size: int = 512, fast: bool = True
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Predicted and true poses in metres over all windows, and the model's seconds.
+
+    Args:
+        ckpt: the estimator.
+        windows: normalised windows (the checkpoint's normaliser).
+        batch_size: windows per model call.
+        fast: run the TST on the numpy fast path (eager for the other models).
+
+    Returns:
+        (pred_m (W, 6), true_m (W, 6), seconds spent in the model).
+    """
+    ckpt.model.eval()
+    n = ckpt.normaliser
+    if len(windows) == 0:
+        return np.zeros((0, 6)), np.zeros((0, 6)), 0.0
+    run = _eager_m(ckpt)
+    if fast and isinstance(ckpt.model, transformer.Model):
+        # The windows are already normalised: fold an identity counts normaliser.
+        identity = Normaliser(
+            counts_mean=np.zeros_like(n.counts_mean),
+            counts_std=np.ones_like(n.counts_std),
+            pose_mean_m=n.pose_mean_m,
+            pose_std_m=n.pose_std_m,
+            n_samples=n.n_samples,
+        )
+        run = FastTST(ckpt.model, identity).forward_batch
+    preds, trues = [], []
+    model_s = 0.0
+    for start in range(0, len(windows), batch_size):
+        x, y = windows.batch(np.arange(start, min(start + batch_size, len(windows))))
+        t0 = time.perf_counter()
+        preds.append(run(x))
+        model_s += time.perf_counter() - t0
+        trues.append(y)
+    return np.concatenate(preds).astype(np.float64), n.pose_m(np.concatenate(trues)), model_s
+
+
+def _eager_m(ckpt: Checkpoint) -> Callable[[np.ndarray], np.ndarray]:
+    def run(x: np.ndarray) -> np.ndarray:
+        return ckpt.normaliser.pose_m(ckpt.model(torch.from_numpy(x)).numpy())
+
+    return run
+
+
+def session_keys_for(ckpt: Checkpoint, manifest_keys: list[str], split: str) -> list[str]:
+    """Which sessions of a dataset to evaluate: a role of the checkpoint's split, or all.
+
+    Raises:
+        DatasetError: the checkpoint's split names sessions this dataset lacks.
+    """
+    if split == "all":
+        return manifest_keys
+    if split not in ("train", "val", "test"):
+        raise DatasetError(f"--split must be train, val, test or all, got {split!r}")
+    keys = list(ckpt.record.get("split", {}).get(split, []))
+    missing = sorted(set(keys) - set(manifest_keys))
+    if missing or not keys:
+        raise DatasetError(
+            f"the checkpoint's {split} sessions {missing or keys} are not in this dataset; "
+            "use --split all to evaluate every session of another dataset"
+        )
+    return keys
+
+
+def evaluate_checkpoint(
+    checkpoint: str | Path, data_dir: Path, split: str = "test", threads: int = 1
+) -> dict[str, Any]:
+    """Evaluates a checkpoint on windows of stride 1 over the chosen sessions.
+
+    Args:
+        checkpoint: folder or shipped name.
+        data_dir: dataset folder.
+        split: ``test`` (default), ``val``, ``train`` (the checkpoint's split) or ``all``.
+        threads: torch threads.
+
+    Returns:
+        :func:`pose_metrics` plus ``model``, ``split``, ``sessions``, ``threads``,
+        ``windows_per_s`` and ``inference_ms_per_window`` (batched, model time only).
+    """
+    torch.set_num_threads(threads)
+    ckpt = load_checkpoint(checkpoint)
+    manifest = read_manifest(data_dir)
+    by_key = {e.key: e for e in manifest.sessions}
+    keys = session_keys_for(ckpt, list(by_key), split)
+    sessions = [load_session(data_dir, by_key[k]) for k in keys]
+    windows = WindowSet(sessions, ckpt.normaliser, ckpt.window, TEST_STRIDE)
+    if len(windows) == 0:
+        raise DatasetError(f"{data_dir}: sessions {keys} are shorter than one window")
+    pred, true, model_s = predict_windows(ckpt, windows)
+    out: dict[str, Any] = {"model": ckpt.name, "split": split, "sessions": keys}
+    out.update(pose_metrics(pred, true))
+    out["threads"] = threads
+    out["windows_per_s"] = len(windows) / model_s
+    out["inference_ms_per_window"] = 1000.0 * model_s / len(windows)
+    return out

@@ -1,0 +1,296 @@
+"""A fast batch-1 forward of the paper-config TST in numpy float32, with pre-fused weights.
+
+Everything runs transposed, features x time, so that each head's Q^T, K^T, V^T are
+contiguous row blocks of one matmul's output and no activation is ever transposed or
+copied. Folded at construction (in float64, then cast): the counts normaliser and
+sqrt(d_model) into the input projection; the positional encoding into a per-position
+bias; 1/sqrt(d_head) into the queries; every bias into its matmul through a constant row
+of ones in the activations; eval-mode batch norm into the preceding matmul plus a
+per-feature scale of the residual; both pose heads into one block-diagonal MLP; the pose
+de-normalisation into the last layer.
+
+Softmax, over 8 x 128 x 128 scores the bulk of the work, costs one exp pass: the row sums
+come out of the values matmul from a row of ones appended to each head's V^T (a zero
+weight row with bias 1), and the max subtraction is left out, optimistically: softmax is
+shift-invariant, so without overflow the result is the same. The row sums then show
+whether anything overflowed (not finite) or a row underflowed (sum ~ 0); only then is the
+layer's attention redone in the stable form (and the next 64 calls go straight to it),
+with the shifted scores clipped at -60 so that exp never produces subnormals (which x86
+computes ~100x slower). exp and the row max run as torch kernels on the same memory
+(2-7x faster than numpy's); one scores buffer serves both layers so that it and the 1 MB
+head weights stay in L2.
+
+Streaming (:meth:`FastTST.push`): each new frame's input projection is computed once and
+kept in a double-length ring buffer, so the window is always one contiguous slice.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from twin.data.normalise import Normaliser
+from twin.estimation import transformer
+from twin.estimation.blas import single_blas_thread
+
+# A row whose unshifted exp sums below this (or overflows) is redone in the stable form.
+_MIN_ROW_SUM = 1e-30
+# After a fallback, this many calls go straight to the stable form before trying again.
+_STABLE_STREAK = 64
+# After the max subtraction, scores below this add < 1e-26 to a row sum of >= 1: clipping
+# them changes nothing in float32 and keeps exp out of the subnormal range.
+_EXP_FLOOR = -60.0
+
+F32 = np.float32
+
+
+def _np(t: torch.Tensor) -> np.ndarray:
+    return t.detach().double().numpy().copy()
+
+
+def _bn_affine(bn: torch.nn.BatchNorm1d) -> tuple[np.ndarray, np.ndarray]:
+    scale = _np(bn.weight) / np.sqrt(_np(bn.running_var) + bn.eps)
+    return scale, _np(bn.bias) - _np(bn.running_mean) * scale
+
+
+def _with_bias(w: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """[W | b], to multiply activations that carry a last row of ones."""
+    return np.concatenate([w, b[:, None]], axis=1).astype(F32)
+
+
+class _Layer:
+    """One encoder layer's fused weights and preallocated buffers (transposed layout).
+
+    Activations are (features, n_windows * H): the columns of ``n_windows`` windows side
+    by side, so that the projections run as one matmul for all of them.
+    """
+
+    def __init__(
+        self, layer: torch.nn.Module, window: int, n_windows: int, scores: np.ndarray
+    ) -> None:
+        d = layer.attn.qkv.in_features
+        nh = layer.attn.n_heads
+        dh = d // nh
+        cols = n_windows * window
+        w_qkv = _np(layer.attn.qkv.weight)  # (3d, d): rows [q; k; v], head-major
+        b_qkv = _np(layer.attn.qkv.bias)
+        w_qkv[:d] /= math.sqrt(dh)
+        b_qkv[:d] /= math.sqrt(dh)
+        # V^T of each head gets a row of ones below it (zero weights, bias 1).
+        w_v = np.zeros((nh, dh + 1, d))
+        b_v = np.ones((nh, dh + 1))
+        w_v[:, :dh] = w_qkv[2 * d :].reshape(nh, dh, d)
+        b_v[:, :dh] = b_qkv[2 * d :].reshape(nh, dh)
+        self.w_qkv = _with_bias(
+            np.concatenate([w_qkv[: 2 * d], w_v.reshape(-1, d)]),
+            np.concatenate([b_qkv[: 2 * d], b_v.reshape(-1)]),
+        )
+        s1, c1 = _bn_affine(layer.norm1.bn)
+        s2, c2 = _bn_affine(layer.norm2.bn)
+        # BN(x + Wo h + bo) = s*x + (s*Wo) h + (s*bo + c).
+        w_o, b_o = _np(layer.attn.out.weight), _np(layer.attn.out.bias)
+        self.w_o = _with_bias(w_o * s1[:, None], b_o * s1 + c1)
+        self.s1 = s1[:, None].astype(F32)
+        w_2, b_2 = _np(layer.ffn.lin2.weight), _np(layer.ffn.lin2.bias)
+        self.w_1 = _with_bias(_np(layer.ffn.lin1.weight), _np(layer.ffn.lin1.bias))
+        self.w_2 = _with_bias(w_2 * s2[:, None], b_2 * s2 + c2)
+        self.s2 = s2[:, None].astype(F32)
+        self.d, self.nh, self.dh, self.nw, self.h = d, nh, dh, n_windows, window
+        self.qkv = np.empty((self.w_qkv.shape[0], cols), F32)
+        self.scores = scores  # (heads, windows, key, query), shared by the layers
+        self.av = np.empty((nh, n_windows, dh + 1, window), F32)
+        self.heads = np.ones((d + 1, cols), F32)  # last row stays 1 (bias)
+        self.ff = np.ones((self.w_1.shape[0] + 1, cols), F32)  # last row stays 1 (bias)
+        self.y = np.empty((d, cols), F32)
+        self.row_max = np.empty((nh, n_windows, 1, window), F32)
+        self._scores_t = torch.from_numpy(self.scores)
+        self._row_max_t = torch.from_numpy(self.row_max)
+        self._stable_calls_left = 0
+
+    def _per_head(self, rows: np.ndarray, n: int) -> np.ndarray:
+        """(heads * n, windows * H) rows -> (heads, windows, n, H) view."""
+        return rows.reshape(self.nh, n, self.nw, self.h).transpose(0, 2, 1, 3)
+
+    def _stable_softmax_av(self, q: np.ndarray, k_t: np.ndarray, v: np.ndarray) -> None:
+        np.matmul(k_t, q, out=self.scores)
+        torch.amax(self._scores_t, dim=2, keepdim=True, out=self._row_max_t)
+        self.scores -= self.row_max
+        np.maximum(self.scores, _EXP_FLOOR, out=self.scores)
+        self._scores_t.exp_()
+        np.matmul(v, self.scores, out=self.av)
+
+    def __call__(self, x: np.ndarray) -> None:
+        """x (d + 1, windows * H) float32 with a last row of ones, updated in place."""
+        d, dh = self.d, self.dh
+        np.matmul(self.w_qkv, x, out=self.qkv)
+        q = self._per_head(self.qkv[:d], dh)  # Q^T (heads, windows, dh, H)
+        k_t = self._per_head(self.qkv[d : 2 * d], dh).transpose(0, 1, 3, 2)  # K (.., H, dh)
+        v = self._per_head(self.qkv[2 * d :], dh + 1)  # V^T with its row of ones
+        if self._stable_calls_left > 0:
+            self._stable_calls_left -= 1
+            self._stable_softmax_av(q, k_t, v)
+        else:
+            np.matmul(k_t, q, out=self.scores)
+            # Optimistic exp without the max subtraction; its row sums (the last row of
+            # av) show whether any score overflowed or a whole row underflowed.
+            self._scores_t.exp_()
+            np.matmul(v, self.scores, out=self.av)  # (.., dh + 1, H); last row: sums
+            # One sum carries any inf/NaN of av; min(row sums) any underflowed row.
+            sums_min = self.av[:, :, dh].min()
+            if not (math.isfinite(float(self.av.sum())) and sums_min > _MIN_ROW_SUM):
+                # Inputs change slowly: expect the next windows to need it too.
+                self._stable_calls_left = _STABLE_STREAK
+                self._stable_softmax_av(q, k_t, v)
+        np.divide(self.av[:, :, :dh], self.av[:, :, dh:], out=self._per_head(self.heads[:d], dh))
+        np.matmul(self.w_o, self.heads, out=self.y)
+        xd = x[:d]
+        xd *= self.s1
+        xd += self.y
+        np.matmul(self.w_1, x, out=self.ff[:-1])
+        np.maximum(self.ff, 0.0, out=self.ff)
+        np.matmul(self.w_2, self.ff, out=self.y)
+        xd *= self.s2
+        xd += self.y
+
+
+def _linears(head: torch.nn.Sequential) -> list[torch.nn.Linear]:
+    return [m for m in head if isinstance(m, torch.nn.Linear)]
+
+
+def _block_diag(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.zeros((a.shape[0] + b.shape[0], a.shape[1] + b.shape[1]))
+    out[: a.shape[0], : a.shape[1]] = a
+    out[a.shape[0] :, a.shape[1] :] = b
+    return out
+
+
+class FastTST:
+    """Numpy float32 forward of a trained :class:`twin.estimation.transformer.Model`.
+
+    Takes raw ADC counts (the normaliser is folded in) and returns the pose in metres.
+
+    Args:
+        model: the TST (read once; later changes to it are not seen).
+        normaliser: the checkpoint's frozen normaliser.
+        chunk: windows per encoder pass of :meth:`forward_batch` (one pass's scores
+            take chunk x 512 KB; more than 1 showed no gain on the 2 MB-L2 machine).
+    """
+
+    def __init__(self, model: transformer.Model, normaliser: Normaliser, chunk: int = 1) -> None:
+        if not isinstance(model, transformer.Model):
+            raise TypeError(f"FastTST needs a transformer.Model, got {type(model).__name__}")
+        d = model.d_model
+        window = model.pos.shape[0]
+        self.window, self.d = window, d
+        scale = math.sqrt(d)
+        w_in = _np(model.project_inp.weight) * scale  # (d, C)
+        b_in = _np(model.project_inp.bias) * scale
+        inv_std = 1.0 / normaliser.counts_std
+        self.w_in = (w_in * inv_std[None, :]).astype(F32)
+        self.b_in = (b_in - w_in @ (normaliser.counts_mean * inv_std)).astype(F32)
+        self.pos_t = _np(model.pos).T.astype(F32)  # (d, H)
+        n_heads = model.cfg.n_heads
+        self.chunk = chunk
+        one = np.empty((n_heads, 1, window, window), F32)
+        self.layers = [_Layer(layer, window, 1, one) for layer in model.layers]
+        self.batch_layers = self.layers
+        if chunk > 1:
+            many = np.empty((n_heads, chunk, window, window), F32)
+            self.batch_layers = [_Layer(layer, window, chunk, many) for layer in model.layers]
+        el, wr = _linears(model.elbow_head), _linears(model.wrist_head)
+        if len(el) != len(wr):
+            raise ValueError("elbow and wrist heads must have the same depth")
+        ws, bs = [], []
+        for i, (a, b) in enumerate(zip(el, wr, strict=True)):
+            wa, wb = _np(a.weight).T, _np(b.weight).T
+            ws.append(np.concatenate([wa, wb], axis=1) if i == 0 else _block_diag(wa, wb))
+            bs.append(np.concatenate([_np(a.bias), _np(b.bias)]))
+        # mvts flattens (H, d) position-major; the activations here are (d, H).
+        ws[0] = ws[0].reshape(window, d, -1).transpose(1, 0, 2).reshape(window * d, -1)
+        # y_m = y * std + mean, folded into the last layer.
+        ws[-1] = ws[-1] * normaliser.pose_std_m
+        bs[-1] = bs[-1] * normaliser.pose_std_m + normaliser.pose_mean_m
+        self.head_w = [np.ascontiguousarray(w, dtype=F32) for w in ws]
+        self.head_b = [b.astype(F32) for b in bs]
+        self._x = np.ones((d + 1, window), F32)  # last row stays 1 (bias)
+        self._xb = np.ones((d + 1, chunk * window), F32)
+        self._ring = np.zeros((d, 2 * window), F32)
+        self._head = 0
+        self.n_pushed = 0
+
+    def _encode_and_head(self) -> np.ndarray:
+        x = self._x
+        # An overflow in the optimistic softmax is detected and redone, not an error.
+        with np.errstate(over="ignore", invalid="ignore"):
+            for layer in self.layers:
+                layer(x)
+        return self._head_mlp(np.maximum(x[: self.d], 0.0).reshape(-1))
+
+    def _head_mlp(self, h: np.ndarray) -> np.ndarray:
+        """Flattened features (..., d * H) -> pose (..., 6)."""
+        last = len(self.head_w) - 1
+        for i, (w, b) in enumerate(zip(self.head_w, self.head_b, strict=True)):
+            h = h @ w
+            h += b
+            if i < last:
+                np.maximum(h, 0.0, out=h)
+        return h
+
+    def forward(self, counts: np.ndarray) -> np.ndarray:
+        """One window of raw counts (H, 32) -> pose (6,) in metres, float32."""
+        with single_blas_thread():
+            xd = self._x[: self.d]
+            np.matmul(self.w_in, np.asarray(counts, dtype=F32).T, out=xd)
+            xd += self.pos_t
+            xd += self.b_in[:, None]
+            return self._encode_and_head()
+
+    def forward_batch(self, counts: np.ndarray) -> np.ndarray:
+        """Windows of raw counts (B, H, 32) -> poses (B, 6) in metres, float32.
+
+        The encoder runs ``chunk`` windows at a time; the head runs on all B at once.
+        """
+        counts = np.asarray(counts, dtype=F32)
+        n, h, d, c = len(counts), self.window, self.d, self.chunk
+        feats = np.empty((n, d, h), F32)
+        xd = self._xb[:d].reshape(d, c, h)
+        with single_blas_thread(), np.errstate(over="ignore", invalid="ignore"):
+            for start in range(0, n, c):
+                part = counts[start : start + c]
+                m = len(part)
+                if m < c:  # the last, short chunk: pad with copies of its first window
+                    part = np.concatenate([part, np.repeat(part[:1], c - m, axis=0)])
+                np.matmul(self.w_in, part.transpose(0, 2, 1), out=xd.transpose(1, 0, 2))
+                xd += self.pos_t[:, None, :]
+                xd += self.b_in[:, None, None]
+                for layer in self.batch_layers:
+                    layer(self._xb)
+                np.maximum(xd.transpose(1, 0, 2)[:m], 0.0, out=feats[start : start + m])
+            return self._head_mlp(feats.reshape(n, -1))
+
+    def push(self, counts: np.ndarray) -> np.ndarray | None:
+        """Streams one frame of raw counts (32,); the pose (6,) once H frames are in.
+
+        The frame's projection goes into the ring buffer at columns ``i`` and ``i + H``,
+        so the last H frames are always the contiguous columns ``[i + 1, i + 1 + H)``.
+        """
+        col = self.w_in @ np.asarray(counts, dtype=F32)
+        col += self.b_in
+        i = self._head
+        self._ring[:, i] = col
+        self._ring[:, i + self.window] = col
+        self._head = (i + 1) % self.window
+        self.n_pushed += 1
+        if self.n_pushed < self.window:
+            return None
+        start = i + 1
+        np.add(self._ring[:, start : start + self.window], self.pos_t, out=self._x[: self.d])
+        with single_blas_thread():
+            return self._encode_and_head()
+
+    def reset(self) -> None:
+        """Forgets the streamed frames (e.g. after a gap in the stream)."""
+        self._head = 0
+        self.n_pushed = 0

@@ -1,0 +1,77 @@
+"""The paper's estimator: a TST Transformer encoder (Zerveas et al. 2021) with pose heads.
+
+As mvts_transformer's TSTransformerEncoder: a linear input projection to d_model scaled by
+sqrt(d_model), a learnable positional encoding, post-norm encoder layers with batch norm,
+ReLU on the encoder output, then the output *flattened* over time (mvts flattens for
+classification/regression, which keeps where in the window a feature happened). Two FC
+heads [32, 10] (dropout 0.2) give the elbow and the wrist; a linear reconstruction head
+per time step gives the masked-input reconstruction of phase 1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+from torch.nn import functional as F  # noqa: N812
+
+from twin.estimation.layers import EncoderLayer, mlp_head
+
+
+@dataclass(frozen=True)
+class Config:
+    """Paper configuration (Sec. V-A) where the paper gives a value."""
+
+    d_model: int = 32
+    n_heads: int = 8
+    n_layers: int = 2
+    d_ff: int = 128
+    dropout: float = 0.1
+    head_hidden: tuple[int, ...] = (32, 10)
+    head_dropout: float = 0.2
+
+
+class Model(nn.Module):
+    """TST: (B, H, C) normalised counts -> (B, 6) normalised [elbow xyz, wrist xyz].
+
+    Args:
+        n_channels: C.
+        window: H.
+        cfg: hyper-parameters.
+    """
+
+    def __init__(self, n_channels: int, window: int, cfg: Config) -> None:
+        super().__init__()
+        self.cfg = cfg
+        self.d_model = cfg.d_model
+        self.project_inp = nn.Linear(n_channels, cfg.d_model)
+        self.pos = nn.Parameter(torch.empty(window, cfg.d_model).uniform_(-0.02, 0.02))
+        self.drop_in = nn.Dropout(cfg.dropout)
+        self.layers = nn.ModuleList(
+            EncoderLayer(cfg.d_model, cfg.n_heads, cfg.d_ff, cfg.dropout)
+            for _ in range(cfg.n_layers)
+        )
+        self.drop_out = nn.Dropout(cfg.dropout)
+        flat = cfg.d_model * window
+        self.elbow_head = mlp_head(flat, tuple(cfg.head_hidden), 3, cfg.head_dropout)
+        self.wrist_head = mlp_head(flat, tuple(cfg.head_hidden), 3, cfg.head_dropout)
+        self.recon_head = nn.Linear(cfg.d_model, n_channels)
+
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """x (B, H, C) -> encoder features (B, H, d_model) after ReLU and dropout."""
+        h = self.project_inp(x) * math.sqrt(self.d_model) + self.pos
+        h = self.drop_in(h)
+        for layer in self.layers:
+            h = layer(h)
+        return self.drop_out(F.relu(h))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """x (B, H, C) -> (B, 6)."""
+        flat = self.encode(x).flatten(1)
+        return torch.cat([self.elbow_head(flat), self.wrist_head(flat)], dim=1)
+
+    def reconstruct(self, x: torch.Tensor) -> torch.Tensor:
+        """x (B, H, C) with masked entries zeroed -> reconstruction (B, H, C)."""
+        return self.recon_head(self.encode(x))

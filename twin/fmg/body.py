@@ -1,0 +1,223 @@
+"""Body state of the replayed arm: what the FMG device model may see of the simulated body.
+
+A standalone MyoArm (muscles included) is posed frame by frame from an
+:class:`~twin.mocap.motion.ArmMotion`. Per frame MuJoCo computes only what the muscle and
+tissue stages need: forward kinematics (body poses), tendon lengths and moment arms
+(``mj_tendon`` + ``mj_transmission``, which include MyoArm's wrapping geometry) and inverse
+dynamics (``mj_rne`` with the motion's accelerations). Joint velocities and accelerations
+come from the joint trajectory by central differences of the full (coupled) qpos.
+
+The state deliberately carries no joint centres and no labels: elbow and wrist positions
+relative to the shoulder are computed elsewhere (:mod:`twin.fmg.labels`) by
+:class:`~twin.scene.human.ArmKinematics` on its own model, never from this object.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from twin.mocap.motion import GIRDLE_OFFSET_JOINTS, GIRDLE_PHANTOM_JOINTS, ArmMotion
+from twin.scene.human import (
+    ARM_JOINTS,
+    apply_couplings,
+    compile_quietly,
+    joint_couplings,
+    load_myoarm_spec,
+)
+
+
+@functools.cache
+def _myoarm_template() -> mujoco.MjSpec:
+    return load_myoarm_spec()
+
+
+def myoarm_spec() -> mujoco.MjSpec:
+    """A fresh copy of myo-sim's MyoArm spec (parsed once per process: parsing takes seconds)."""
+    return _myoarm_template().copy()
+
+
+@dataclass
+class BodyState:
+    """Per-frame state of the simulated arm (T frames), MyoArm's own world frame.
+
+    Attributes:
+        t_s: frame times (s), (T,).
+        qpos: joint positions incl. the coupled girdle joints (rad), (T, nq).
+        qvel: joint velocities (rad/s), (T, nv).
+        qacc: joint accelerations (rad/s^2), (T, nv).
+        qfrc_required: generalised force the muscles must supply (N m), (T, nv):
+            ``M qacc + c(q, qvel) + armature qacc + damping qvel`` (before projection).
+        coupling_jac: d qpos / d q_independent, (T, nv, n_independent).
+        actuator_length: muscle-tendon lengths (m), (T, nu).
+        actuator_velocity: muscle-tendon velocities (m/s), (T, nu).
+        moment: muscle moment arms d length / d qpos (m/rad), (T, nu, nv).
+        xpos: body positions (m), (T, nbody, 3).
+        xmat: body orientations, (T, nbody, 3, 3).
+        co_contraction: antagonist co-contraction drive in [0, 1], (T,).
+    """
+
+    t_s: np.ndarray
+    qpos: np.ndarray
+    qvel: np.ndarray
+    qacc: np.ndarray
+    qfrc_required: np.ndarray
+    coupling_jac: np.ndarray
+    actuator_length: np.ndarray
+    actuator_velocity: np.ndarray
+    moment: np.ndarray
+    xpos: np.ndarray
+    xmat: np.ndarray
+    co_contraction: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+
+class MyoArmBody:
+    """The standalone MyoArm that turns joint trajectories into :class:`BodyState`.
+
+    Args:
+        spec: an uncompiled MyoArm spec; myo-sim's default when omitted.
+    """
+
+    def __init__(self, spec: mujoco.MjSpec | None = None) -> None:
+        self.spec = spec if spec is not None else myoarm_spec()
+        self.model = compile_quietly(self.spec)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.arm_qpos_adr = np.array([m.jnt_qposadr[m.joint(j).id] for j in ARM_JOINTS])
+        self.couplings = joint_couplings(m)
+        coupled = {c.dependent_qpos for c in self.couplings}
+        #: qpos addresses of the independent coordinates (arm joints and fingers).
+        self.independent_qpos = np.array([i for i in range(m.nq) if i not in coupled])
+        self._col_of = {int(q): k for k, q in enumerate(self.independent_qpos)}
+        self._girdle_adr = np.array([m.jnt_qposadr[m.joint(j).id] for j in GIRDLE_OFFSET_JOINTS])
+        self._phantom_adr = np.array([m.jnt_qposadr[m.joint(j).id] for j in GIRDLE_PHANTOM_JOINTS])
+        mujoco.mj_kinematics(m, self.data)
+        mujoco.mj_comPos(m, self.data)
+        mujoco.mj_tendon(m, self.data)
+        mujoco.mj_transmission(m, self.data)
+        self._rownnz = self.data.moment_rownnz.copy()
+        self._rowadr = self.data.moment_rowadr.copy()
+        self._colind = self.data.moment_colind.copy()
+        nnz = int(self._rownnz.sum())
+        self._nnz = nnz
+        self._rows = np.repeat(np.arange(m.nu), self._rownnz)
+        self._cols = np.concatenate(
+            [self._colind[a : a + n] for a, n in zip(self._rowadr, self._rownnz, strict=True)]
+        )
+        self._val_idx = np.concatenate(
+            [np.arange(a, a + n) for a, n in zip(self._rowadr, self._rownnz, strict=True)]
+        )
+
+    @property
+    def n_independent(self) -> int:
+        return len(self.independent_qpos)
+
+    def rest_motion(self, n_frames: int = 3) -> ArmMotion:
+        """A still motion at MyoArm's reference pose (arm hanging), for reference values."""
+        arm_q = self.model.qpos0[self.arm_qpos_adr]
+        return ArmMotion(
+            t_s=np.arange(n_frames) * 0.01,
+            arm_q_rad=np.tile(arm_q, (n_frames, 1)),
+            co_contraction=np.zeros(n_frames),
+        )
+
+    def full_qpos(self, arm_q_rad: np.ndarray) -> np.ndarray:
+        """qpos (T, nq) with the arm joints set and the girdle joints from the couplings."""
+        arm_q_rad = np.asarray(arm_q_rad, dtype=float)
+        qpos = np.broadcast_to(self.model.qpos0, (*arm_q_rad.shape[:-1], self.model.nq)).copy()
+        qpos[..., self.arm_qpos_adr] = arm_q_rad
+        apply_couplings(self.couplings, qpos)
+        return qpos
+
+    def coupling_jacobian(self, qpos: np.ndarray) -> np.ndarray:
+        """d qpos / d q_independent (T, nq, n_independent) from the coupling polynomials."""
+        t = qpos.shape[0]
+        jac = np.zeros((t, self.model.nq, self.n_independent))
+        jac[:, self.independent_qpos, np.arange(self.n_independent)] = 1.0
+        for c in self.couplings:
+            x = qpos[:, c.independent_qpos] - c.independent_ref
+            a = c.coefficients
+            dy = a[1] + x * (2 * a[2] + x * (3 * a[3] + x * 4 * a[4]))
+            jac[:, c.dependent_qpos, self._col_of[c.independent_qpos]] += dy
+        return jac
+
+    def state(self, motion: ArmMotion, start: int = 0, stop: int | None = None) -> BodyState:
+        """Body state of frames ``start:stop`` of ``motion`` (all frames by default).
+
+        Velocities and accelerations are central differences over the whole motion, so a
+        motion cut into chunks gives the same states as in one piece.
+
+        Args:
+            motion: the joint-space motion (at least 3 frames, strictly increasing times).
+            start: first frame.
+            stop: one past the last frame (``len(motion)`` when omitted).
+        """
+        n_all = len(motion)
+        if n_all < 3:
+            raise ValueError(f"a motion needs at least 3 frames for accelerations, got {n_all}")
+        stop = n_all if stop is None else stop
+        lo, hi = max(start - 2, 0), min(stop + 2, n_all)
+        t = motion.t_s[lo:hi]
+        qpos = self.full_qpos(motion.arm_q_rad[lo:hi])
+        if motion.girdle_offset_rad is not None:
+            # Retargeting's clavicle offsets; the phantoms take the opposite (see ArmMotion).
+            qpos[:, self._girdle_adr] += motion.girdle_offset_rad[lo:hi]
+            qpos[:, self._phantom_adr] -= motion.girdle_offset_rad[lo:hi]
+        qvel = np.gradient(qpos, t, axis=0)
+        qacc = np.gradient(qvel, t, axis=0)
+        sl = slice(start - lo, stop - lo)
+        return self._state(t[sl], qpos[sl], qvel[sl], qacc[sl], motion.co_contraction[start:stop])
+
+    def _state(
+        self, t_s: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, qacc: np.ndarray, cc: np.ndarray
+    ) -> BodyState:
+        m, d = self.model, self.data
+        n = len(t_s)
+        rne = np.empty((n, m.nv))
+        length = np.empty((n, m.nu))
+        mom_vals = np.empty((n, len(d.actuator_moment)))
+        xpos = np.empty((n, m.nbody, 3))
+        xmat = np.empty((n, m.nbody, 9))
+        # Views bound once: the loop is MuJoCo-bound, keep Python's share small.
+        q_v, v_v, a_v = d.qpos, d.qvel, d.qacc
+        len_v, mom_v, xpos_v, xmat_v = d.actuator_length, d.actuator_moment, d.xpos, d.xmat
+        kinematics, com_pos, tendon = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_tendon
+        transmission, com_vel, rne_fn = mujoco.mj_transmission, mujoco.mj_comVel, mujoco.mj_rne
+        for k in range(n):
+            q_v[:] = qpos[k]
+            v_v[:] = qvel[k]
+            a_v[:] = qacc[k]
+            kinematics(m, d)
+            com_pos(m, d)
+            tendon(m, d)
+            transmission(m, d)
+            com_vel(m, d)
+            rne_fn(m, d, 1, rne[k])
+            length[k] = len_v
+            mom_vals[k] = mom_v
+            xpos[k] = xpos_v
+            xmat[k] = xmat_v
+        if not np.array_equal(d.moment_colind[: self._nnz], self._colind[: self._nnz]):
+            raise RuntimeError("MyoArm's moment-arm sparsity changed during the motion")
+        moment = np.zeros((n, m.nu, m.nv))
+        moment[:, self._rows, self._cols] = mom_vals[:, self._val_idx]
+        return BodyState(
+            t_s=t_s.copy(),
+            qpos=qpos,
+            qvel=qvel,
+            qacc=qacc,
+            qfrc_required=rne + m.dof_armature * qacc + m.dof_damping * qvel,
+            coupling_jac=self.coupling_jacobian(qpos),
+            actuator_length=length,
+            actuator_velocity=(moment @ qvel[..., None])[..., 0],
+            moment=moment,
+            xpos=xpos,
+            xmat=xmat.reshape(n, m.nbody, 3, 3),
+            co_contraction=np.asarray(cc, dtype=float).copy(),
+        )

@@ -1,0 +1,161 @@
+"""``twin fmg``: simulate the FMG device, plot a recording, report its sensitivities."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from twin.errors import InputFormatError
+from twin.io import atomic_save_npz
+
+app = typer.Typer(
+    help="The simulated FMG device (32 FSRs on harness and band).", no_args_is_help=True
+)
+
+#: Keys every ``twin fmg simulate`` file holds.
+SIMULATE_KEYS = ("t", "counts", "elbow_rel_shoulder_m", "wrist_rel_shoulder_m")
+
+
+def _motion(spec: str, seconds: float | None, seed: int, session: int, kinematics):
+    """An ArmMotion from ``FILE`` (NPZ) or ``synthetic:KIND``, cut to ``seconds``."""
+    from twin.mocap.motion import ArmMotion, load_motion_npz
+
+    if spec.startswith("synthetic:"):
+        from twin.mocap.synthetic import MOTION_KINDS, RATE_HZ, generate_session
+
+        kind = spec.split(":", 1)[1]
+        if kind not in MOTION_KINDS:
+            raise InputFormatError(
+                f"--motion {spec!r}: unknown kind {kind!r}, choose from {MOTION_KINDS}"
+            )
+        motion_seed = int(np.random.SeedSequence([seed, session]).generate_state(1)[0])
+        n = max(3, round((seconds if seconds is not None else 60.0) * RATE_HZ))
+        motion = generate_session(kind, n, motion_seed, kinematics)
+        motion.source["motion_seed"] = motion_seed
+        return motion
+    path = Path(spec)
+    if not path.is_file():
+        raise InputFormatError(f"--motion {spec!r}: no such file (or use synthetic:KIND)")
+    motion = load_motion_npz(path)
+    if seconds is not None:
+        keep = motion.t_s - motion.t_s[0] <= seconds + 1e-9
+        if keep.sum() < 3:
+            raise InputFormatError(f"{path}: fewer than 3 frames within --seconds {seconds}")
+        motion = ArmMotion(
+            t_s=motion.t_s[keep],
+            arm_q_rad=motion.arm_q_rad[keep],
+            co_contraction=motion.co_contraction[keep],
+            source={**motion.source, "file": str(path)},
+            girdle_offset_rad=None
+            if motion.girdle_offset_rad is None
+            else motion.girdle_offset_rad[keep],
+        )
+    return motion
+
+
+def _profile(name: str):
+    from twin.mocap.profile import PAPER_PROFILES
+
+    if name not in PAPER_PROFILES:
+        raise InputFormatError(f"--profile {name!r}: choose from {sorted(PAPER_PROFILES)}")
+    return PAPER_PROFILES[name]
+
+
+@app.command()
+def simulate(
+    motion: str = typer.Option(
+        ..., help="ArmMotion NPZ file, or synthetic:KIND (scan/flex/reach/hold/mixed)."
+    ),
+    seconds: float = typer.Option(
+        None, help="Length (s): of the synthetic motion, or cut of the file."
+    ),
+    session: int = typer.Option(0, help="Session number: the device is re-donned every session."),
+    seed: int = typer.Option(
+        0, help="Seed of donning, noise (and synthetic motion), with the session."
+    ),
+    out: Path = typer.Option(..., help="Output NPZ."),
+    profile: str = typer.Option(
+        "train", help="Wearer: a paper profile (train, user1, user2, user3)."
+    ),
+    device_seed: int = typer.Option(0, help="The physical device (part-to-part sensor gains)."),
+) -> None:
+    """Simulate one session: counts (frames x 32) and the elbow/wrist labels, to an NPZ."""
+    from twin.fmg.device import SimulatedFsrDevice
+
+    device = SimulatedFsrDevice(profile=_profile(profile), device_seed=device_seed)
+    arm_motion = _motion(motion, seconds, seed, session, device.kinematics)
+    rec = device.record(arm_motion, session=session, seed=seed)
+    meta = {
+        "seed": seed,
+        "session": session,
+        "device_seed": device_seed,
+        "motion": arm_motion.source,
+        "donning": rec.donning.record(),
+    }
+    atomic_save_npz(
+        out,
+        t=rec.frames.t_s,
+        seq=rec.frames.seq,
+        counts=rec.frames.counts,
+        status=rec.frames.status,
+        button_force_n=rec.force_n,
+        elbow_rel_shoulder_m=rec.labels["elbow_rel_shoulder_m"],
+        wrist_rel_shoulder_m=rec.labels["wrist_rel_shoulder_m"],
+        seed=np.array(seed),
+        session=np.array(session),
+        meta_json=np.array(json.dumps(meta, default=float)),
+    )
+    c = rec.frames.counts
+    typer.echo(f"wrote {out}: {len(c)} frames x {c.shape[1]} channels, counts {c.min()}..{c.max()}")
+
+
+def load_simulation(path: Path) -> dict[str, np.ndarray]:
+    """Read a ``twin fmg simulate`` NPZ (no pickle), checking its keys and shapes.
+
+    Raises:
+        InputFormatError: missing file, missing keys or inconsistent shapes.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (OSError, ValueError) as exc:
+        raise InputFormatError(f"{path}: cannot read an FMG simulation NPZ: {exc}") from exc
+    missing = [k for k in SIMULATE_KEYS if k not in data]
+    if missing:
+        raise InputFormatError(f"{path}: not an FMG simulation, missing keys {missing}")
+    n = len(data["t"])
+    if data["counts"].shape != (n, 32):
+        raise InputFormatError(
+            f"{path}: counts has shape {data['counts'].shape}, expected ({n}, 32)"
+        )
+    return data
+
+
+@app.command()
+def plot(
+    file: Path = typer.Argument(..., help="NPZ written by `twin fmg simulate`."),
+    out: Path = typer.Option(..., help="Output PNG."),
+) -> None:
+    """32 count traces and a heatmap of the mean counts on the sensor layout."""
+    from twin.fmg.plots import recording_figure
+
+    data = load_simulation(file)
+    recording_figure(data["t"], data["counts"], out, title=f"{file.name}: FSR counts over time (s)")
+    typer.echo(f"wrote {out}")
+
+
+@app.command()
+def report(
+    out: Path = typer.Option(..., help="Output folder (report.json, report.md, figures)."),
+    seed: int = typer.Option(0, help="Seed of the motion and donnings."),
+    seconds: float = typer.Option(60.0, help="Length of the mixed motion for the channel ranges."),
+) -> None:
+    """Per-channel ranges and the sensitivity to pose, co-contraction and donning."""
+    from twin.fmg.report import write_report
+
+    write_report(out, seed=seed, seconds=seconds)
+    typer.echo(f"wrote {out / 'report.md'} and {out / 'report.json'}")

@@ -1,0 +1,59 @@
+"""The dataset builder's session generator: one simulated session of the FMG device.
+
+``twin dataset build`` (twin/data/build.py) imports ``twin.fmg.dataset:generate_session``
+and calls it per (user, session): a new synthetic 'mixed' motion (the paper's protocol), a
+new donning of the device on that user, counts and labels.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from twin.data.session import SessionArrays
+from twin.errors import DatasetError
+from twin.fmg.device import SimulatedFsrDevice
+from twin.mocap.profile import PAPER_PROFILES
+from twin.mocap.synthetic import generate_session as generate_motion_session
+
+MOTION_KIND = "mixed"
+
+
+@functools.cache
+def _device(user: str) -> SimulatedFsrDevice:
+    # One device per user and process: building MyoArm takes seconds, a session far less.
+    return SimulatedFsrDevice(profile=PAPER_PROFILES[user])
+
+
+def generate_session(user: str, session_index: int, n_samples: int, seed: int) -> SessionArrays:
+    """Simulate session ``session_index`` of ``user`` (``n_samples`` at 100 Hz).
+
+    Args:
+        user: a profile name of :data:`twin.mocap.profile.PAPER_PROFILES` (train, user1..3).
+        session_index: the donning (the device is re-donned every session).
+        n_samples: samples to produce.
+        seed: the session's seed: motion, donning and noise derive from it.
+
+    Raises:
+        DatasetError: unknown user.
+    """
+    if user not in PAPER_PROFILES:
+        raise DatasetError(f"unknown user {user!r}: choose from {sorted(PAPER_PROFILES)}")
+    device = _device(user)
+    motion_seed = int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
+    motion = generate_motion_session(MOTION_KIND, n_samples, motion_seed, device.kinematics)
+    rec = device.record(motion, session=session_index, seed=seed)
+    return SessionArrays(
+        t_s=rec.frames.t_s,
+        counts=rec.frames.counts,
+        elbow_rel_shoulder_m=rec.labels["elbow_rel_shoulder_m"],
+        wrist_rel_shoulder_m=rec.labels["wrist_rel_shoulder_m"],
+        meta={
+            "generator": "twin.fmg.dataset",
+            "motion": motion.source,
+            "motion_seed": motion_seed,
+            "device_seed": int(device.sensors.device_seed),
+            "donning": rec.donning.record(),
+        },
+    )

@@ -1,0 +1,150 @@
+"""SimulatedFsrDevice: an ArmMotion, a session and a wearer in; FsrFrames (and labels) out.
+
+The signal path is body state -> muscle state -> button forces -> counts
+(:meth:`SimulatedFsrDevice.counts`): it receives joint trajectories turned into MuJoCo body
+states (qpos/qvel/qacc, tendon lengths and moment arms, inverse-dynamics torques) and never
+the labels. :meth:`SimulatedFsrDevice.record` adds the labels, computed separately by
+:func:`twin.fmg.labels.arm_labels`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from twin.devices.frames import SAMPLE_RATE_HZ, FsrFrames
+from twin.fmg.body import MyoArmBody
+from twin.fmg.donning import REFERENCE_PROFILE, Donning, don
+from twin.fmg.fsr import FsrArray
+from twin.fmg.labels import arm_labels
+from twin.fmg.layout import FsrLayout, load_layout
+from twin.fmg.muscles import MuscleModel
+from twin.fmg.tissue import TissueModel
+from twin.mocap.motion import ArmMotion
+from twin.mocap.profile import UserProfile
+from twin.scene.human import ArmKinematics
+
+#: Frames per pass through the batched muscle and tissue stages (bounds memory).
+CHUNK_FRAMES = 1024
+
+
+@dataclass
+class FmgRecording:
+    """One simulated session.
+
+    Attributes:
+        frames: the device's output stream.
+        force_n: button forces before transduction (N), (T, 32).
+        labels: ``elbow_rel_shoulder_m`` and ``wrist_rel_shoulder_m`` (T, 3).
+        donning: the session's fit.
+        seed: noise seed used (with the session number).
+    """
+
+    frames: FsrFrames
+    force_n: np.ndarray
+    labels: dict[str, np.ndarray]
+    donning: Donning
+    seed: int
+
+
+class SimulatedFsrDevice:
+    """The FMG device worn by a simulated MyoArm.
+
+    Args:
+        profile: the wearer (fit of harness and band).
+        device_seed: the physical device (part-to-part sensor gains).
+        layout: the nominal sites (the device MJCF when omitted).
+    """
+
+    def __init__(
+        self,
+        profile: UserProfile = REFERENCE_PROFILE,
+        device_seed: int = 0,
+        layout: FsrLayout | None = None,
+    ) -> None:
+        self.profile = profile
+        self.layout = layout if layout is not None else load_layout()
+        self.body = MyoArmBody()
+        self.muscles = MuscleModel(self.body)
+        self.sensors = FsrArray.from_seed(device_seed, len(self.layout.names))
+        # Labels only, never the signal path: its own model compiled from the same spec.
+        self.kinematics = ArmKinematics(self.body.spec)
+        m = self.body.model
+        rest = self.body.state(self.body.rest_motion())
+        rot = rest.xmat[0]
+        hum, ulna, torso = (m.body(n).id for n in ("humerus_r", "ulna_r", "torso"))
+        axis = rest.xpos[0, ulna] - rest.xpos[0, hum]
+        self._humerus_axis_local = rot[hum].T @ (axis / np.linalg.norm(axis))
+        # MyoArm's world: the person's right is -X.
+        self._lateral_local = rot[torso].T @ np.array([-1.0, 0.0, 0.0])
+
+    def don(self, seed: int, session: int = 0) -> Donning:
+        """This session's fit of the device on the wearer."""
+        return don(
+            self.layout, seed, session, self._humerus_axis_local, self._lateral_local, self.profile
+        )
+
+    def forces_n(self, motion: ArmMotion, donning: Donning) -> np.ndarray:
+        """Button forces (N), (T, 32), from the simulated body (muscles, tissue, strap)."""
+        tissue = TissueModel(self.body, self.muscles, self.layout, donning)
+        out = np.empty((len(motion), len(self.layout.names)))
+        for start in range(0, len(motion), CHUNK_FRAMES):
+            stop = min(start + CHUNK_FRAMES, len(motion))
+            state = self.body.state(motion, start, stop)
+            out[start:stop] = tissue.forces_n(state, self.muscles(state))
+        return out
+
+    def counts(
+        self, motion: ArmMotion, donning: Donning, seed: int
+    ) -> tuple[FsrFrames, np.ndarray]:
+        """The device's frames for ``motion`` (and the button forces behind them).
+
+        Args:
+            motion: the arm's joint-space motion (session time starts at its first frame);
+                one frame per motion sample (see :func:`at_device_rate`).
+            donning: the session's fit.
+            seed: noise seed (mixed with the donning's session number).
+        """
+        force = self.forces_n(motion, donning)
+        t = motion.t_s - motion.t_s[0]
+        rng = np.random.default_rng([int(seed), int(donning.session), 1])
+        counts = self.sensors.counts(force, t, donning.temperature_rise_at(t), rng)
+        return FsrFrames.from_counts(motion.t_s, counts), force
+
+    def record(self, motion: ArmMotion, session: int, seed: int) -> FmgRecording:
+        """Simulate one session: re-don, read the sensors, and label from the kinematics.
+
+        The motion is first resampled to the device's 100 Hz when it comes at another rate.
+        """
+        motion = at_device_rate(motion)
+        donning = self.don(seed, session)
+        frames, force = self.counts(motion, donning, seed)
+        return FmgRecording(
+            frames=frames,
+            force_n=force,
+            labels=arm_labels(motion, self.kinematics),
+            donning=donning,
+            seed=int(seed),
+        )
+
+
+def at_device_rate(motion: ArmMotion) -> ArmMotion:
+    """``motion`` sampled at the device's 100 Hz (linear interpolation), itself if it already is."""
+    dt = 1.0 / SAMPLE_RATE_HZ
+    if len(motion) > 1 and np.allclose(np.diff(motion.t_s), dt, rtol=1e-3, atol=0.0):
+        return motion
+    t = motion.t_s[0] + np.arange(int(np.floor(motion.duration_s / dt + 1e-9)) + 1) * dt
+
+    def interp(a: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(t, motion.t_s, a[:, j]) for j in range(a.shape[1])], axis=1)
+
+    return ArmMotion(
+        t_s=t,
+        arm_q_rad=interp(motion.arm_q_rad),
+        co_contraction=np.interp(t, motion.t_s, motion.co_contraction),
+        source={**motion.source, "resampled_to_hz": SAMPLE_RATE_HZ},
+        girdle_offset_rad=None
+        if motion.girdle_offset_rad is None
+        else interp(motion.girdle_offset_rad),
+    )

@@ -1,0 +1,305 @@
+"""Tissue mechanics: from muscle states and body motion to the force on each push button.
+
+For button i (a spherical dome pressed against the skin by its strap) and muscle j:
+
+- weight ``w_ij = exp(-d_ij^2 / (2 SIGMA^2))``, ``d_ij`` the distance from the button to the
+  muscle's path (polyline of MyoArm's path sites, or the proxy's line), every frame: as the
+  scapula slides under the harness, other muscles come under a button;
+- thickness ``h_j = h0_j (L_ref / L)^NU (1 + ALPHA g(a_j))``: constant-volume thickening
+  with fibre shortening plus contraction thickening, ``g(a) = (1 - e^{-a/A_SAT}) /
+  (1 - e^{-1/A_SAT})``; bulge ``b_j = h_j - h_j,rest``;
+- skin displacement along the inward normal from the body under the button (scapula,
+  clavicle) moving relative to the harness on the torso: ``delta_i = -beta_i (s_i(t) -
+  s_i,ref) . n_i`` with ``beta_i`` the share of the skin that follows that bone;
+- hardness: tissue stiffness ``k_i = K_TISSUE (1 + KAPPA sum_j w^_ij a_j)`` (elastography shows
+  muscle stiffness rising with activation) and intramuscular pressure ``p_j = P_MVC F_j/F0_j``
+  of which a fraction ``ETA`` reaches the skin over the button area;
+
+    F_i = max(0, P_i(t) + k_s,i (sum_j w_ij b_j + delta_i)) + ETA A_BUTTON sum_j w_ij p_j
+
+with ``P_i(t)`` the strap preload (donning, relaxing with skin warm-up) and ``k_s,i`` the
+tissue stiffness ``k_i`` in series with the holder (harness panel, strap or band). Sources
+and values: docs/fmg-model.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from twin.fmg.body import BodyState, MyoArmBody
+from twin.fmg.donning import Donning
+from twin.fmg.layout import FsrLayout, mesh_vertices
+from twin.fmg.muscles import MuscleModel, MuscleState
+
+SIGMA_M = 0.025  # lateral reach of a muscle's pressure field at the skin
+CANDIDATE_RADIUS_M = 0.075  # 3 SIGMA  # pairs farther than this at the reference pose are ignored
+NU = 0.5  # thickness ~ L^-1/2 at constant volume with isotropic cross-section
+ALPHA = 0.2  # thickness increase at maximal contraction (ultrasound: 10-30 %)
+A_SAT = 0.3  # thickening saturates above ~30 % MVC (Hodges et al. 2003)
+SPECIFIC_TENSION_PA = 0.35e6  # PCSA = F0 / sigma
+THICKNESS_PER_SQRT_PCSA = 0.3  # flat muscle, width ~ 11 x thickness
+THICKNESS_RANGE_M = (0.005, 0.035)
+P_MVC_PA = 30e3  # intramuscular pressure at maximal force (~225 mmHg)
+ETA = 0.3  # share of intramuscular pressure reaching the skin under a button
+A_BUTTON_M2 = np.pi * (0.00953 / 2) ** 2  # A301 sensing area, 9.53 mm diameter
+#: Contact stiffness of a button on relaxed tissue (N/m): flat punch on a half-space,
+#: k = 2 E a / (1 - nu^2) with E ~ 20 kPa (relaxed soft tissue), a = 6 mm, nu = 0.5.
+K_TISSUE_N_PER_M = 320.0
+KAPPA = 3.0  # tissue stiffness rise at full activation of the muscles under a button
+#: Stiffness of what holds the button (N/m): the elastic back panel lifts as a whole, the
+#: narrow strap less so, the band's circumference resists a bulge most. In series with the
+#: tissue: an outward skin displacement d changes the force by k_t k_h / (k_t + k_h) d.
+K_HOLDER_N_PER_M = {"harness_back": 100.0, "shoulder_strap": 150.0, "arm_band": 250.0}
+#: Skin follows a girdle bone fully within BETA_NEAR_M of its surface, not at all beyond BETA_FAR_M.
+BETA_NEAR_M, BETA_FAR_M = 0.03, 0.06
+GIRDLE_BODIES = ("scapula_r", "clavicle_r")
+
+
+@dataclass
+class MusclePaths:
+    """Path points of every muscle, in their bodies' frames.
+
+    Attributes:
+        body: body id of each point, (P,).
+        local: point in its body's frame (m), (P, 3).
+        muscle: muscle index of each point, (P,).
+        seg_a, seg_b: point indices of each path segment, (S,); seg_muscle: its muscle.
+    """
+
+    body: np.ndarray
+    local: np.ndarray
+    muscle: np.ndarray
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    seg_muscle: np.ndarray
+
+    def world(self, state: BodyState) -> np.ndarray:
+        """Points in the world (T, P, 3)."""
+        return state.xpos[:, self.body] + np.einsum(
+            "tpij,pj->tpi", state.xmat[:, self.body], self.local
+        )
+
+
+def muscle_paths(muscles: MuscleModel) -> MusclePaths:
+    """Path points of MyoArm's muscles (the site points of their tendons) and the proxies."""
+    m = muscles.model
+    body, local, muscle = [], [], []
+    seg_a, seg_b, seg_m = [], [], []
+    for j in range(m.nu):
+        t = m.actuator_trnid[j, 0]
+        first = len(body)
+        for k in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t]):
+            if m.wrap_type[k] == mujoco.mjtWrap.mjWRAP_SITE:
+                s = m.wrap_objid[k]
+                body.append(m.site_bodyid[s])
+                local.append(m.site_pos[s])
+                muscle.append(j)
+        for p in range(first, len(body) - 1):
+            seg_a.append(p)
+            seg_b.append(p + 1)
+            seg_m.append(j)
+    for k in range(len(muscles.proxy_bodies)):
+        j = muscles.n_myo + k
+        for e in range(2):
+            body.append(muscles.proxy_bodies[k, e])
+            local.append(muscles.proxy_local[k, e])
+            muscle.append(j)
+        seg_a.append(len(body) - 2)
+        seg_b.append(len(body) - 1)
+        seg_m.append(j)
+    return MusclePaths(
+        body=np.array(body),
+        local=np.array(local),
+        muscle=np.array(muscle),
+        seg_a=np.array(seg_a),
+        seg_b=np.array(seg_b),
+        seg_muscle=np.array(seg_m),
+    )
+
+
+def point_segment_distance_xyz(
+    p: list[np.ndarray], a: list[np.ndarray], b: list[np.ndarray]
+) -> np.ndarray:
+    """Distance from points p to segments a-b, each given as [x, y, z] arrays (broadcast)."""
+    ux, uy, uz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    wx, wy, wz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    t = (wx * ux + wy * uy + wz * uz) / np.maximum(ux * ux + uy * uy + uz * uz, 1e-12)
+    np.clip(t, 0.0, 1.0, out=t)
+    dx, dy, dz = wx - t * ux, wy - t * uy, wz - t * uz
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points p to segments a-b, all (..., 3), broadcast."""
+    return point_segment_distance_xyz(
+        [p[..., i] for i in range(3)], [a[..., i] for i in range(3)], [b[..., i] for i in range(3)]
+    )
+
+
+def _world_xyz(state: BodyState, bodies: np.ndarray, local: np.ndarray) -> list[np.ndarray]:
+    """World x, y, z (each (T, P)) of points fixed in ``bodies`` at ``local`` (P, 3)."""
+    pos, rot = state.xpos[:, bodies], state.xmat[:, bodies]
+    return [
+        pos[..., c]
+        + rot[..., c, 0] * local[:, 0]
+        + rot[..., c, 1] * local[:, 1]
+        + rot[..., c, 2] * local[:, 2]
+        for c in range(3)
+    ]
+
+
+def muscle_thickness_m(max_force_n: np.ndarray) -> np.ndarray:
+    """Resting thickness of each muscle from its PCSA (F0 / specific tension)."""
+    pcsa = max_force_n / SPECIFIC_TENSION_PA
+    return np.clip(THICKNESS_PER_SQRT_PCSA * np.sqrt(pcsa), *THICKNESS_RANGE_M)
+
+
+def thickness_m(
+    h0: np.ndarray, fibre_length_norm: np.ndarray, l_ref: np.ndarray, activation: np.ndarray
+) -> np.ndarray:
+    """Muscle thickness (m) with fibre shortening and contraction, (T, n_muscles)."""
+    g = (1.0 - np.exp(-activation / A_SAT)) / (1.0 - np.exp(-1.0 / A_SAT))
+    return h0 * (l_ref / fibre_length_norm) ** NU * (1.0 + ALPHA * g)
+
+
+class TissueModel:
+    """Button forces for one donning, from body and muscle states.
+
+    Args:
+        body: the standalone MyoArm.
+        muscles: its muscle model.
+        layout: the nominal sites (sections, carriers).
+        donning: this session's fit (donned positions, normals, preloads).
+    """
+
+    def __init__(
+        self, body: MyoArmBody, muscles: MuscleModel, layout: FsrLayout, donning: Donning
+    ) -> None:
+        m = body.model
+        self.layout = layout
+        self.donning = donning
+        self.carrier = np.array([m.body(c).id for c in layout.carrier])
+        self.pos_local = donning.pos_local
+        self.normal_local = donning.normal_local
+        self.k_holder = np.array([K_HOLDER_N_PER_M[s] for s in layout.section])
+        self.h0 = muscle_thickness_m(muscles.max_force_n)
+        self.paths = muscle_paths(muscles)
+
+        rest = body.state(body.rest_motion())
+        rest_m = muscles(rest)
+        self.l_ref = rest_m.fibre_length_norm[0]
+        self.h_rest = thickness_m(
+            self.h0, rest_m.fibre_length_norm[:1], self.l_ref, rest_m.activation[:1]
+        )[0]
+        b_ref = self._buttons(rest)[0][0]  # (N, 3)
+
+        # Skin followers: nearest girdle bone and the share of the skin that moves with it.
+        n = len(b_ref)
+        self.follow_body = np.zeros(n, dtype=int)
+        self.beta = np.zeros(n)
+        self.follow_local = np.zeros((n, 3))
+        data = body.data
+        data.qpos[:] = rest.qpos[0]
+        mujoco.mj_kinematics(m, data)
+        best = np.full(n, np.inf)
+        for name in GIRDLE_BODIES:
+            v = mesh_vertices(m, data, (name,))
+            dist = np.linalg.norm(b_ref[:, None, :] - v[None], axis=-1).min(axis=1)
+            closer = dist < best
+            best = np.where(closer, dist, best)
+            self.follow_body = np.where(closer, m.body(name).id, self.follow_body)
+        on_torso = np.array([c == "torso" for c in layout.carrier])
+        self.beta = np.where(
+            on_torso, np.clip((BETA_FAR_M - best) / (BETA_FAR_M - BETA_NEAR_M), 0.0, 1.0), 0.0
+        )
+        x0, r0 = rest.xpos[0], rest.xmat[0]
+        for i in range(n):
+            f = self.follow_body[i]
+            self.follow_local[i] = r0[f].T @ (b_ref[i] - x0[f])
+        self.skin_ref = b_ref.copy()
+
+        # Candidate (button, segment) pairs, grouped by (button, muscle).
+        pts = self.paths.world(rest)[0]
+        d = point_segment_distance(
+            b_ref[:, None, :], pts[self.paths.seg_a][None], pts[self.paths.seg_b][None]
+        )  # (N, S)
+        pair_i, pair_s = np.nonzero(d < CANDIDATE_RADIUS_M)
+        seg_muscle = self.paths.seg_muscle[pair_s]
+        key = pair_i * (muscles.n_muscles + 1) + seg_muscle
+        order = np.lexsort((pair_s, key))
+        self.pair_i, pair_s, key = pair_i[order], pair_s[order], key[order]
+        # Only the path points of candidate segments are evaluated per frame.
+        used, inv = np.unique(
+            np.concatenate([self.paths.seg_a[pair_s], self.paths.seg_b[pair_s]]),
+            return_inverse=True,
+        )
+        self.point_body, self.point_local = self.paths.body[used], self.paths.local[used]
+        self.pair_a, self.pair_b = inv[: len(pair_s)], inv[len(pair_s) :]
+        group_start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        self.group_sensor = self.pair_i[group_start]
+        self.group_muscle = self.paths.seg_muscle[pair_s[group_start]]
+        # Pairs of each group as columns of a padded table (pad -> an always-zero column).
+        sizes = np.diff(np.r_[group_start, len(key)])
+        self.group_pairs = np.full((sizes.max(), len(group_start)), len(key))
+        for g, (s0, size) in enumerate(zip(group_start, sizes, strict=True)):
+            self.group_pairs[:size, g] = np.arange(s0, s0 + size)
+        self.scatter = np.zeros((len(group_start), n))
+        self.scatter[np.arange(len(group_start)), self.group_sensor] = 1.0
+
+    def _buttons(self, state: BodyState) -> tuple[np.ndarray, np.ndarray]:
+        """Button centres and inward normals in the world, (T, N, 3) each."""
+        rot = state.xmat[:, self.carrier]
+        pos = state.xpos[:, self.carrier] + (rot @ self.pos_local[:, :, None])[..., 0]
+        nrm = (rot @ self.normal_local[:, :, None])[..., 0]
+        return pos, nrm
+
+    def weights(self, state: BodyState) -> np.ndarray:
+        """Button-muscle weights (T, G) for the candidate groups (max over a path's segments)."""
+        # Coordinate-major (x, y, z arrays of shape (T, ...)) in float32: the gathers and the
+        # arithmetic then run on contiguous, cache-sized blocks (4x faster than float64 (..., 3));
+        # float32 resolves distances to well below a micrometre.
+        btn = [c.astype(np.float32) for c in _world_xyz(state, self.carrier, self.pos_local)]
+        pts = [c.astype(np.float32) for c in _world_xyz(state, self.point_body, self.point_local)]
+        d = point_segment_distance_xyz(
+            [c[:, self.pair_i] for c in btn],
+            [c[:, self.pair_a] for c in pts],
+            [c[:, self.pair_b] for c in pts],
+        )
+        w = np.zeros((len(d), d.shape[1] + 1), dtype=np.float32)
+        w[:, :-1] = np.exp(np.float32(-0.5 / SIGMA_M**2) * d * d)
+        out = w[:, self.group_pairs[0]]
+        for row in self.group_pairs[1:]:
+            np.maximum(out, w[:, row], out=out)
+        return out.astype(np.float64)
+
+    def skin_compression_m(self, state: BodyState) -> np.ndarray:
+        """Skin pushed into each button by the bone under it, along the inward normal (T, N)."""
+        _, nrm = self._buttons(state)
+        f = self.follow_body
+        skin = (
+            state.xpos[:, f]
+            + (state.xmat[:, f] @ self.follow_local[:, :, None])[..., 0]
+            - self.skin_ref
+        )
+        return -self.beta * (
+            skin[..., 0] * nrm[..., 0] + skin[..., 1] * nrm[..., 1] + skin[..., 2] * nrm[..., 2]
+        )
+
+    def forces_n(self, state: BodyState, muscles: MuscleState) -> np.ndarray:
+        """Force on every button (N), (T, N_FSR)."""
+        w = self.weights(state)
+        j = self.group_muscle
+        h = thickness_m(self.h0, muscles.fibre_length_norm, self.l_ref, muscles.activation)
+        bulge = (w * (h - self.h_rest)[:, j]) @ self.scatter
+        # Weighted mean activation under the button; far-away muscles count only by weight.
+        w_sum = np.maximum(w @ self.scatter, 1.0)
+        act = (w * muscles.activation[:, j]) @ self.scatter / w_sum
+        k_t = K_TISSUE_N_PER_M * (1.0 + KAPPA * act)
+        k_s = k_t * self.k_holder / (k_t + self.k_holder)
+        pressure = (w * (P_MVC_PA * muscles.force_n / muscles.max_force_n)[:, j]) @ self.scatter
+        preload = self.donning.preload_at(state.t_s)
+        spring = np.maximum(preload + k_s * (bulge + self.skin_compression_m(state)), 0.0)
+        return spring + ETA * A_BUTTON_M2 * pressure

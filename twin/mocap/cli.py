@@ -1,0 +1,128 @@
+"""``twin mocap load|retarget`` and ``twin motions generate``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from twin.mocap.load import load_clips
+from twin.mocap.motion import save_motion_npz
+from twin.mocap.synthetic import MOTION_KINDS, generate_motion
+
+app = typer.Typer(
+    help="MoCap recordings: load, check and retarget onto MyoArm.", no_args_is_help=True
+)
+motions_app = typer.Typer(
+    help="Synthetic arm motion (the paper's session protocol).", no_args_is_help=True
+)
+
+
+def _clips(path: Path, split: bool) -> list:
+    return load_clips(path, long_gaps="split" if split else "raise")
+
+
+@app.command("load")
+def load(
+    path: Path = typer.Argument(..., help="Recording: Vicon CSV, generic CSV, .c3d or .bvh."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+    split: bool = typer.Option(
+        True, "--split/--no-split", help="Split at gaps too long to fill (else: error)."
+    ),
+) -> None:
+    """Load a recording, repair short gaps and glitches, and summarise it."""
+    clips = _clips(path, split)
+    repairs = []
+    for c in clips:
+        repairs += [r for r in c.repairs if r not in repairs]
+    repairs.sort(key=lambda r: r.start_frame)
+    upper = np.concatenate([c.upper_arm_length_m for c in clips])
+    fore = np.concatenate([c.forearm_length_m for c in clips])
+    summary = {
+        "file": str(path),
+        "format": clips[0].source["format"],
+        "frames": int(sum(len(c) for c in clips)),
+        "fps": clips[0].fps,
+        "duration_s": float(sum(c.duration_s for c in clips)),
+        "clips": len(clips),
+        "segment_lengths_m": {
+            "upper_arm": float(np.median(upper)),
+            "forearm": float(np.median(fore)),
+        },
+        "segment_length_sd_m": {"upper_arm": float(upper.std()), "forearm": float(fore.std())},
+        "gaps_filled": sum(r.kind in ("gap", "glitch") for r in repairs),
+        "glitches_repaired": sum(r.kind == "glitch" for r in repairs),
+        "repairs": [r.to_dict() for r in repairs],
+    }
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        for k in (
+            "file",
+            "format",
+            "frames",
+            "fps",
+            "duration_s",
+            "clips",
+            "segment_lengths_m",
+            "gaps_filled",
+        ):
+            typer.echo(f"{k:18s} {summary[k]}")
+
+
+@app.command("retarget")
+def retarget_cmd(
+    path: Path = typer.Argument(..., help="Recording to retarget."),
+    out: Path = typer.Option(..., "--out", help="NPZ to write (ArmMotion + residuals)."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+    girdle: bool = typer.Option(True, "--girdle/--no-girdle", help="Let IK offset the girdle."),
+    split: bool = typer.Option(True, "--split/--no-split", help="Long gaps: use the longest clip."),
+) -> None:
+    """Retarget a recording onto a MyoArm scaled to it; write the motion and residuals."""
+    from twin.mocap.retarget import retarget
+
+    clips = _clips(path, split)
+    clip = max(clips, key=len)
+    result = retarget(clip, girdle=girdle)
+    save_motion_npz(
+        out,
+        result.motion,
+        extra={
+            "elbow_residual_mm": result.elbow_residual_mm,
+            "wrist_residual_mm": result.wrist_residual_mm,
+            "label_residual_mm": result.label_residual_mm,
+        },
+    )
+    summary = {
+        "file": str(path),
+        "out": str(out),
+        "clip_frames": clip.source.get("frames"),
+        **result.summary(),
+    }
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        typer.echo(f"wrote {out}: {summary['frames']} frames")
+        for k in ("residual_rms_mm", "residual_max_mm"):
+            typer.echo(f"{k:18s} {summary[k]}")
+
+
+@motions_app.command("generate")
+def generate(
+    kind: str = typer.Option("mixed", "--kind", help=f"One of {', '.join(MOTION_KINDS)}."),
+    seconds: float = typer.Option(60.0, "--seconds", help="Length (s), at 100 Hz."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (recorded in the file)."),
+    out: Path = typer.Option(..., "--out", help="NPZ to write (ArmMotion)."),
+) -> None:
+    """Generate synthetic arm motion and write it as an ArmMotion NPZ."""
+    if kind not in MOTION_KINDS:
+        raise typer.BadParameter(f"--kind must be one of {MOTION_KINDS}, got {kind!r}")
+    if seconds <= 0:
+        raise typer.BadParameter("--seconds must be > 0")
+    motion = generate_motion(kind, seconds, seed)
+    save_motion_npz(out, motion)
+    typer.echo(
+        f"wrote {out}: {kind}, {len(motion)} samples ({motion.duration_s:.2f} s), seed {seed}"
+    )
