@@ -8,6 +8,9 @@ SHARED = REPO.parent / "shared"
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("RERUN_TELEMETRY_ENABLED", "false")
+# Rerun 0.41's viewer turns its analytics off when CI is set (TELEMETRY_ENABLED only
+# governs its tracing).
+os.environ.setdefault("CI", "1")
 if "MENAGERIE_ROOT" not in os.environ and (SHARED / "menagerie").is_dir():
     os.environ["MENAGERIE_ROOT"] = str(SHARED / "menagerie")
 

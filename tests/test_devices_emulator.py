@@ -87,7 +87,9 @@ def test_faults_are_all_counted_and_every_valid_frame_is_delivered(tmp_path):
     # The 200 ms stall is reported 50 ms after the last valid frame, and close to its start.
     stall = sent["stalls"][0]
     start = stall["start_monotonic_s"]
-    events = [e for e in st["stall_events"] if abs(e["last_valid_s"] - start) < 0.005]
+    # The host sees the last frame before the stall a little after the device sent it
+    # (more so on a loaded machine): match the event within 30 ms of the stall's start.
+    events = [e for e in st["stall_events"] if abs(e["last_valid_s"] - start) < 0.030]
     assert len(events) == 1, st["stall_events"]
     e = events[0]
     assert 0.050 <= e["detected_s"] - e["last_valid_s"] < 0.060

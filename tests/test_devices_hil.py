@@ -241,7 +241,9 @@ def test_trial_ticks_get_the_same_frame_from_the_pty_as_from_the_simulated_sourc
 
 def _untrained_paper_tst():
     """issue 5's StreamingEstimator (numpy fast path) on the paper-config Transformer with
-    seeded initial weights: no trained checkpoint ships yet; the code path is the real one."""
+    seeded initial weights. The code path is the real one; these weights make the robot
+    both go and pause in this trial, which the path-equality check below needs (the shipped
+    checkpoint runs in tests/test_hri_sensing.py)."""
     import torch
 
     from twin.data.normalise import Normaliser

@@ -72,8 +72,12 @@ def demo(
     trials: int = typer.Option(4, help="Trials per scenario and policy."),
     workers: int = typer.Option(default_workers(), help="Worker processes."),
     seed: int = typer.Option(0, help="Batch seed."),
-    rerun: bool = typer.Option(True, "--rerun/--no-rerun", help="Write a Rerun recording per trial."),
-    checkpoint: str = typer.Option("default", help="Estimator checkpoint (folder or shipped name)."),
+    rerun: bool = typer.Option(
+        True, "--rerun/--no-rerun", help="Write a Rerun recording per trial."
+    ),
+    checkpoint: str = typer.Option(
+        "default", help="Estimator checkpoint (folder or shipped name)."
+    ),
 ) -> None:
     """The main job: both scenarios with the shipped estimator and the oracle, headless."""
     from twin.hri.demo import DEMO_POLICIES, DEMO_SCENARIOS, run_demo
@@ -89,7 +93,7 @@ def demo(
     bar.close()
     typer.echo(markdown(result["rows"]))
     typer.echo(f"{n} trials in {result['wall_time_s']:.0f} s. Outputs in {out}/:")
-    typer.echo(f"  trials/*.json   one summary per trial;  report.md, report.json   this table")
+    typer.echo("  trials/*.json   one summary per trial;  report.md, report.json   this table")
     if rerun:
         typer.echo(f"  recordings/*.rrd   open one with: twin view {out}/recordings/<trial>.rrd")
         typer.echo(f"  review: twin trials review {out}")

@@ -39,4 +39,8 @@ def run_demo(
     rows = table(load_trials(out_dir))
     atomic_write_json(Path(out_dir) / "report.json", {"rows": rows})
     atomic_write_bytes(Path(out_dir) / "report.md", markdown(rows).encode())
-    return {"rows": rows, "wall_time_s": round(time.perf_counter() - t0, 1), "out_dir": str(out_dir)}
+    return {
+        "rows": rows,
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+        "out_dir": str(out_dir),
+    }

@@ -53,7 +53,11 @@ class SimulatedRobotPolicy:
             wrist_error = float(getattr(estimate, "wrist_uncertainty_m", 0.0))
         task = self.task
         now = self.sweep.segments_at(task.s)
-        ahead = self.sweep.segments_ahead(task.s, self.policy.horizon_s) if self.policy.horizon_s > 0 else now
+        ahead = (
+            self.sweep.segments_ahead(task.s, self.policy.horizon_s)
+            if self.policy.horizon_s > 0
+            else now
+        )
         tip = self.sweep.segments_at(task.s)[-1, 1]
         tip_next = self.sweep.segments_at(task.s + self.sweep.dt_s)[-1, 1]
         obs = Observation(

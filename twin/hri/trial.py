@@ -90,6 +90,7 @@ class TrialLog:
     est_elbow_m: list[np.ndarray] = field(default_factory=list)
     est_wrist_m: list[np.ndarray] = field(default_factory=list)
     fsr_counts: list[np.ndarray] = field(default_factory=list)
+    fsr_tick: list[int] = field(default_factory=list)  # the tick each fsr_counts row came in
     qpos: list[np.ndarray] = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -239,6 +240,7 @@ class TrialRunner:
             log.est_wrist_m.append(est_arm.wrist_m if est_arm is not None else _nan3())
             if counts is not None:
                 log.fsr_counts.append(np.asarray(counts))
+                log.fsr_tick.append(tick)
             log.qpos.append(ws.data.qpos.copy())
             if task.done:
                 completion = state.t_s - PREROLL_S

@@ -52,6 +52,13 @@ VIA_RANGE_RAD = np.array(
 )
 #: Arm resting at the side, elbow bent: start of every session and of each reach.
 REST_POSE_RAD = np.array([1.2, 0.25, 0.0, 1.4, 0.0, 0.0, 0.0])
+#: Relaxed postures (arm hanging, elbow loose), ARM_JOINTS order: a share of the static
+#: holds, so that the library also covers the arm at rest between tasks.
+RELAXED_RANGE_RAD = np.array(
+    [[0.0, 1.2], [0.15, 0.4], [-0.3, 0.3], [0.2, 1.0], [-0.5, 0.5], [0.0, 0.0], [0.0, 0.0]]
+)
+#: Fraction of static holds taken in a relaxed posture.
+RELAXED_HOLD_SHARE = 0.35
 _SEGMENT_S = (0.25, 4.0)
 
 
@@ -166,6 +173,12 @@ def _reach(b: _Builder, seconds: float) -> None:
 def _hold(b: _Builder, seconds: float) -> None:
     end = b.n + seconds * RATE_HZ
     while b.n < end:
+        if b.rng.random() < RELAXED_HOLD_SHARE:
+            # The arm at rest: hanging, muscles quiet.
+            q = b.rng.uniform(RELAXED_RANGE_RAD[:, 0], RELAXED_RANGE_RAD[:, 1])
+            b.move(q, b.rng.uniform(0.2, 0.8), b.cocontraction())
+            b.hold(b.rng.uniform(1.5, 5.0), 0.5 * b.cocontraction())
+            continue
         b.move(b.draw_pose(), b.rng.uniform(0.2, 0.8), b.cocontraction())
         b.hold(b.rng.uniform(1.5, 5.0), b.cocontraction(holding=True))
 
