@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from policies import Action, Decision, Observation, Policy
+from policies import Action, Decision, Policy
+from twin.hri.control import apply_decision, observe
 from twin.hri.geometry import ArmPoints, RobotSweep
 from twin.scene.task import PickAndPlaceTask
 from twin.scene.workstation import CONTROL_DT_S, Workstation
@@ -52,30 +53,10 @@ class SimulatedRobotPolicy:
             )
             wrist_error = float(getattr(estimate, "wrist_uncertainty_m", 0.0))
         task = self.task
-        now = self.sweep.segments_at(task.s)
-        ahead = (
-            self.sweep.segments_ahead(task.s, self.policy.horizon_s)
-            if self.policy.horizon_s > 0
-            else now
-        )
-        tip = self.sweep.segments_at(task.s)[-1, 1]
-        tip_next = self.sweep.segments_at(task.s + self.sweep.dt_s)[-1, 1]
-        obs = Observation(
-            t_s=self.t_s,
-            arm=arm,
-            arm_error_m=wrist_error if np.isfinite(wrist_error) else 0.0,
-            robot_now=now,
-            robot_ahead=ahead,
-            robot_speed_mps=float(np.linalg.norm(tip_next - tip) / self.sweep.dt_s * task.sdot),
-            stopping_time_s=task.stopping_time_s(),
-            sensor_ok=not stalled,
-        )
+        error = wrist_error if np.isfinite(wrist_error) else 0.0
+        obs = observe(self.policy, self.sweep, task, self.t_s, arm, error, not stalled)
         decision = self.policy.decide(obs) if arm is not None else Decision.pause("no estimate")
-        if decision.action is Action.PAUSE:
-            task.pause()
-        else:
-            task.resume()
-            task.set_speed_scale(decision.speed_scale if decision.action is Action.SLOW else 1.0)
+        apply_decision(task, decision)
         task.step(CONTROL_DT_S)
         self.t_s += CONTROL_DT_S
         self.last = decision

@@ -16,7 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from policies import Action, Decision, Observation, Policy, make_policy
+from policies import Decision, Policy, make_policy
+from twin.hri.control import apply_decision, observe
 from twin.hri.geometry import ArmPoints, RobotSweep, arm_robot_clearance_m
 from twin.hri.scenarios import PREROLL_S, scenario_motion
 from twin.hri.scoring import GT_HORIZON_S, TrialScore, score_trial
@@ -217,7 +218,7 @@ class TrialRunner:
                 decision = Decision.pause("pre-roll: estimator filling its window")
             else:
                 decision = self._decide(policy, sim, task, true_arm, est_arm, sensor_ok, estimates)
-            self._apply(task, decision)
+            apply_decision(task, decision)
             state = sim.tick()
             true_arm = ArmPoints(ws.shoulder_pos(), ws.elbow_pos(), ws.wrist_pos())
             log.t_s.append(state.t_s)
@@ -287,36 +288,6 @@ class TrialRunner:
             if not finite:
                 return Decision.pause("fail-safe: no valid estimate")
         arm = true_arm if policy.uses_ground_truth else est_arm
-        robot_now = self.sweep.segments_at(task.s)
-        ahead = (
-            self.sweep.segments_ahead(task.s, policy.horizon_s)
-            if policy.horizon_s > 0
-            else robot_now
-        )
-        ee_speed = self._ee_speed(task)
-        obs = Observation(
-            t_s=sim.t_s,
-            arm=arm,
-            arm_error_m=0.0
-            if policy.uses_ground_truth or estimates is None
-            else estimates.wrist_error_m,
-            robot_now=robot_now,
-            robot_ahead=ahead,
-            robot_speed_mps=ee_speed,
-            stopping_time_s=task.stopping_time_s(),
-            sensor_ok=sensor_ok,
-        )
+        error = 0.0 if policy.uses_ground_truth or estimates is None else estimates.wrist_error_m
+        obs = observe(policy, self.sweep, task, sim.t_s, arm, error, sensor_ok)
         return policy.decide(obs)
-
-    def _ee_speed(self, task: PickAndPlaceTask) -> float:
-        here = self.sweep.segments_at(task.s)[-1, 1]
-        step = self.sweep.segments_at(task.s + self.sweep.dt_s)[-1, 1]
-        return float(np.linalg.norm(step - here) / self.sweep.dt_s * task.sdot)
-
-    @staticmethod
-    def _apply(task: PickAndPlaceTask, decision: Decision) -> None:
-        if decision.action is Action.PAUSE:
-            task.pause()
-            return
-        task.resume()
-        task.set_speed_scale(decision.speed_scale if decision.action is Action.SLOW else 1.0)
