@@ -28,8 +28,9 @@ RATE_HZ = 100.0
 #: Wrist targets above the table top for grasping props (m).
 GRASP_HEIGHT_M = 0.80
 #: Where props may lie and be put down (world x, y), the user's reachable half of the table.
+#: (Each was checked with MyoArm's IK: at least 8 of 9 points within 4 cm are in reach.)
 TABLE_SPOTS_XY = np.array(
-    [[0.30, -0.50], [0.32, 0.12], [0.42, -0.32], [0.28, -0.20], [0.45, 0.05], [0.38, -0.45]]
+    [[0.26, -0.42], [0.34, -0.25], [0.28, -0.20], [0.34, 0.00], [0.30, 0.10], [0.32, 0.12]]
 )
 
 
@@ -105,7 +106,7 @@ class _MotionBuilder:
         return ArmMotion(t, arm_q, co, source)
 
 
-def _retry(build, rng: np.random.Generator, attempts: int = 20):
+def _retry(build, rng: np.random.Generator, attempts: int = 50):
     last: IKError | None = None
     for _ in range(attempts):
         try:
