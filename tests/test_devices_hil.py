@@ -276,22 +276,12 @@ def test_a_trial_over_the_pty_decides_exactly_as_the_simulated_trial(tmp_path):
 
 def _trial_over_pty(tmp_path) -> None:
     from twin.hri import sensing
-    from twin.hri.scenarios import PREROLL_S
-    from twin.hri.trial import MAX_TRIAL_S, TrialConfig, TrialRunner
-    from twin.mocap.motion import ArmMotion
+    from twin.hri.trial import TrialConfig, TrialRunner
 
     runner = TrialRunner()
     cfg = TrialConfig("blocking", 0, 11, "pause_resume")
-    motion, desc = runner.motion_for(cfg)
-    # Frames for every tick the trial may run (the motion holds its last pose), so neither
-    # path runs out of sensor data.
-    extra = round((PREROLL_S + MAX_TRIAL_S) / 0.01) + 1 - len(motion)
-    held = ArmMotion(
-        np.r_[motion.t_s, motion.t_s[-1] + 0.01 * np.arange(1, extra + 1)],
-        np.r_[motion.arm_q_rad, np.repeat(motion.arm_q_rad[-1:], extra, axis=0)],
-        np.r_[motion.co_contraction, np.repeat(motion.co_contraction[-1:], extra)],
-        motion.source,
-    )
+    # motion_for holds the last pose to the longest trial: frames exist for every tick.
+    held, desc = runner.motion_for(cfg)
     frames = sensing.trial_frames(held, cfg.seed)
     direct = runner.run(
         cfg,

@@ -148,16 +148,7 @@ def build_dataset(
     bar.close()
     order = {(u, k): i for i, (_, _, u, k, _, _) in enumerate(jobs)}
     entries.sort(key=lambda e: order[(e.user, e.session_index)])
-    manifest = Manifest(
-        sessions=entries,
-        seed=seed,
-        generator=generator,
-        sample_rate_hz=SAMPLE_RATE_HZ,
-        versions=package_versions(),
-        created_utc=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-    )
-    write_manifest(out, manifest)
-    return manifest
+    return _write_manifest(out, entries, seed, generator)
 
 
 def write_dataset(
@@ -185,6 +176,11 @@ def write_dataset(
         entries.append(SessionEntry(name, user, k, seed_k, len(s), sha256_file(out / name)))
     if len({e.key for e in entries}) != len(entries):
         raise DatasetError("two sessions share a user and session_index")
+    return _write_manifest(out, entries, seed, generator)
+
+
+def _write_manifest(out: Path, entries: list, seed: int, generator: str) -> Manifest:
+    """The manifest of the sessions written to ``out``, stamped with versions and time."""
     manifest = Manifest(
         sessions=entries,
         seed=seed,

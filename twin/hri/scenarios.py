@@ -19,7 +19,7 @@ import numpy as np
 
 from twin.errors import IKError
 from twin.mocap.motion import ArmMotion
-from twin.scene.drive import REST_ARM_Q_RAD, human_wrist_ik
+from twin.scene.drive import REST_ARM_Q_RAD, human_wrist_ik, min_jerk_motion
 from twin.scene.workstation import Workstation
 
 SCENARIOS = ("blocking", "natural")
@@ -94,16 +94,7 @@ class _MotionBuilder:
         return d.xpos[self.ws.wrist_body_id].copy()
 
     def build(self, source: dict) -> ArmMotion:
-        t_knots = np.concatenate([[0.0], np.cumsum(self.durations)])
-        t = np.arange(0.0, t_knots[-1] + 1e-9, 1.0 / RATE_HZ)
-        seg = np.clip(np.searchsorted(t_knots, t, side="right") - 1, 0, len(self.durations) - 1)
-        u = np.clip((t - t_knots[seg]) / np.asarray(self.durations)[seg], 0.0, 1.0)
-        blend = 10 * u**3 - 15 * u**4 + 6 * u**5
-        keys = np.asarray(self.keys)
-        arm_q = keys[seg] + blend[:, None] * (keys[seg + 1] - keys[seg])
-        cocon = np.asarray(self.cocon)
-        co = cocon[seg] + blend * (cocon[seg + 1] - cocon[seg])
-        return ArmMotion(t, arm_q, co, source)
+        return min_jerk_motion(self.keys, self.durations, RATE_HZ, self.cocon, source)
 
 
 def _retry(build, rng: np.random.Generator, attempts: int = 50):

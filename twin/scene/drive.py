@@ -57,10 +57,19 @@ def min_jerk_motion(
     keyframes_q: list[np.ndarray],
     durations_s: list[float],
     rate_hz: float = 100.0,
-    co_contraction: float = 0.2,
+    co_contraction: float | list[float] = 0.2,
     source: dict | None = None,
 ) -> ArmMotion:
-    """Joint-space minimum-jerk motion through keyframes (a duration per transition)."""
+    """Joint-space minimum-jerk motion through keyframes (a duration per transition).
+
+    Args:
+        keyframes_q: arm joint angles (ARM_JOINTS order) at each keyframe.
+        durations_s: one duration per transition.
+        rate_hz: sample rate.
+        co_contraction: one level for the whole motion, or one per keyframe (blended with
+            the same minimum-jerk profile).
+        source: provenance recorded in the motion.
+    """
     if len(durations_s) != len(keyframes_q) - 1:
         raise ValueError("one duration per transition between keyframes")
     t_knots = np.concatenate([[0.0], np.cumsum(durations_s)])
@@ -70,7 +79,9 @@ def min_jerk_motion(
     blend = 10 * u**3 - 15 * u**4 + 6 * u**5
     q = np.asarray(keyframes_q)
     arm_q = q[seg] + blend[:, None] * (q[seg + 1] - q[seg])
-    return ArmMotion(t, arm_q, np.full(len(t), co_contraction), source or {})
+    cc = np.broadcast_to(np.asarray(co_contraction, dtype=float), (len(q),))
+    co = cc[seg] + blend * (cc[seg + 1] - cc[seg])
+    return ArmMotion(t, arm_q, co, source or {})
 
 
 def scripted_crossing_reach(ws: Workstation, target_m: np.ndarray | None = None) -> ArmMotion:
