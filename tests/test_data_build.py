@@ -58,3 +58,16 @@ def test_generator_errors_are_clear(tmp_path):
         build_dataset(tmp_path, ["a"], 1, 10, 0, "test_data_build:short_session", progress=False)
     with pytest.raises(DatasetError, match="users must be distinct"):
         build_dataset(tmp_path, ["a", "a"], 1, 10, 0, GEN, progress=False)
+
+
+def test_rebuild_keeps_finished_sessions_and_redoes_broken_ones(tmp_path):
+    first = build_dataset(tmp_path, ["a"], 3, 40, 2, GEN, progress=False)
+    files = [tmp_path / e.file for e in first.sessions]
+    mtimes = [p.stat().st_mtime_ns for p in files]
+    files[1].write_bytes(files[1].read_bytes()[:100])  # an interrupted write of session 1
+    again = build_dataset(tmp_path, ["a"], 3, 40, 2, GEN, progress=False)
+    assert again.sessions == first.sessions
+    assert files[0].stat().st_mtime_ns == mtimes[0] and files[2].stat().st_mtime_ns == mtimes[2]
+    # Another seed names other sessions: the files are generated again.
+    other = build_dataset(tmp_path, ["a"], 3, 40, 3, GEN, progress=False)
+    assert all(a.sha256 != b.sha256 for a, b in zip(other.sessions, first.sessions, strict=True))

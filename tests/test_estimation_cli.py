@@ -55,7 +55,8 @@ def test_bench_latency_json():
     r = runner.invoke(app, ["bench", "latency", "--json", "--n", "30", "--no-onnx"])
     assert r.exit_code == 0, r.output
     res = json.loads(r.output)
-    for key in ("eager_p50_ms", "eager_p99_ms", "fast_p50_ms", "fast_p99_ms"):
+    keys = ("eager_p50_ms", "eager_p99_ms", "fast_p50_ms", "fast_p99_ms", "reference_eager_p50_ms")
+    for key in keys:
         assert res[key] > 0
     assert res["threads"] == 1 and res["fast_max_abs_diff_m"] < 1e-5
 

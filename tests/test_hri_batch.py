@@ -2,9 +2,11 @@
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from twin.cli import app
+from twin.errors import TwinError
 from twin.hri.batch import BatchSpec, run_batch, trial_path, trial_seed
 
 
@@ -42,3 +44,8 @@ def test_report_json_has_table_iv_fields(tmp_path):
     for key in ("trials", "stop_needed", "success", "missed_stop", "unnecessary_stop", "contacts"):
         assert key in rows[0]
     assert (tmp_path / "report.md").read_text().startswith("| scenario")
+
+
+def test_unknown_scenario_is_refused_before_any_worker_starts():
+    with pytest.raises(TwinError, match="unknown scenario 'blocked'"):
+        BatchSpec("blocked", 2, "oracle", 0)

@@ -19,13 +19,14 @@ app = typer.Typer(
 # --- sub-command groups (one line each; keep this block sorted) ---------------------------
 from twin.data.cli import app as dataset_app  # noqa: E402
 from twin.devices.cli import register as register_device_commands  # noqa: E402
-from twin.estimation.cli import bench_app, evaluate, train  # noqa: E402
+from twin.estimation.cli import bench_app, evaluate, train, tune  # noqa: E402
 from twin.fmg.cli import app as fmg_app  # noqa: E402
 from twin.hri.cli import app as trials_app  # noqa: E402
 from twin.hri.cli import demo  # noqa: E402
 from twin.mocap.cli import app as mocap_app  # noqa: E402
 from twin.mocap.cli import motions_app  # noqa: E402
 from twin.record.cli import view  # noqa: E402
+from twin.reproduce.cli import reproduce_command  # noqa: E402
 from twin.scene.cli import app as scene_app  # noqa: E402
 from twin.scene.cli import info  # noqa: E402
 
@@ -36,11 +37,13 @@ app.add_typer(dataset_app, name="dataset")
 app.add_typer(bench_app, name="bench")
 app.command("train")(train)
 app.command("evaluate")(evaluate)
+app.command("tune")(tune)
 app.add_typer(scene_app, name="scene")
 app.add_typer(trials_app, name="trials")
 app.command("info")(info)
 app.command("demo")(demo)
 app.command("view")(view)
+app.command("reproduce")(reproduce_command)
 register_device_commands(app)  # emulate-device, record-device, replay
 # --- end of sub-command groups -------------------------------------------------------------
 

@@ -4,6 +4,10 @@ The generator is the seam to the twin: a function that, for a user, a session in
 donning of the device), a sample count and a seed, simulates the body and the device and
 returns a :class:`SessionArrays`. ``twin dataset build`` imports it by name, so the FMG
 device model plugs in without this module knowing it.
+
+Sessions are units of work on a backend (twin.backends: local processes or Ray): a worker
+generates one, the driver writes it. A build is resumable: a session file already there
+with this generator, seed and length is kept, not generated again.
 """
 
 from __future__ import annotations
@@ -13,14 +17,14 @@ import hashlib
 import importlib
 import platform
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from twin.backends import check_backend, map_units
 from twin.data.manifest import Manifest, SessionEntry, sha256_file, write_manifest
-from twin.data.session import SessionArrays, write_session
+from twin.data.session import SessionArrays, read_session, write_session
 from twin.devices.frames import SAMPLE_RATE_HZ
 from twin.errors import DatasetError
 
@@ -65,9 +69,8 @@ def session_file_name(user: str, session_index: int) -> str:
     return f"{user}_s{session_index:03d}.npz"
 
 
-def _build_one(
-    generator_spec: str, out_dir: str, user: str, k: int, n_samples: int, seed: int
-) -> SessionEntry:
+def _build_one(generator_spec: str, user: str, k: int, n_samples: int, seed: int) -> SessionArrays:
+    """One session, a pure function of its arguments (runs in a worker)."""
     generator = resolve_generator(generator_spec)
     s = generator(user, k, n_samples, seed)
     if not isinstance(s, SessionArrays):
@@ -76,18 +79,32 @@ def _build_one(
         raise DatasetError(
             f"{generator_spec} returned {len(s)} samples for {user}/{k}, asked for {n_samples}"
         )
-    s.meta = {**s.meta, "user": user, "session_index": k, "seed": seed}
+    s.meta = {
+        **s.meta,
+        "user": user,
+        "session_index": k,
+        "seed": seed,
+        "generator": generator_spec,
+    }
+    return s
+
+
+def _entry(out: Path, user: str, k: int, n_samples: int, seed: int) -> SessionEntry:
     name = session_file_name(user, k)
-    path = Path(out_dir) / name
-    write_session(path, s)
-    return SessionEntry(
-        file=name,
-        user=user,
-        session_index=k,
-        seed=seed,
-        n_samples=n_samples,
-        sha256=sha256_file(path),
-    )
+    return SessionEntry(name, user, k, seed, n_samples, sha256_file(out / name))
+
+
+def _already_built(out: Path, generator: str, user: str, k: int, n: int, seed: int) -> bool:
+    """A whole session file from this generator, seed and length (left by an earlier run)."""
+    path = out / session_file_name(user, k)
+    if not path.is_file():
+        return False
+    try:
+        s = read_session(path)
+    except DatasetError:
+        return False  # half a file or another format: built again
+    made_by = (s.meta.get("generator"), s.meta.get("seed"), s.meta.get("user"))
+    return len(s) == n and made_by == (generator, seed, user)
 
 
 def build_dataset(
@@ -99,19 +116,23 @@ def build_dataset(
     generator: str = DEFAULT_GENERATOR,
     workers: int = 1,
     progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
 ) -> Manifest:
     """Builds ``n_sessions`` x ``n_samples`` per user into ``out_dir`` and writes the manifest.
 
     Args:
-        out_dir: dataset folder (created; existing session files of the same names are
-            replaced).
+        out_dir: dataset folder (created; a session file there from the same generator,
+            seed and length is kept, any other of the same name is replaced).
         users: user ids.
         n_sessions: sessions (donnings) per user.
         n_samples: samples per session.
         seed: base seed; each session's seed derives from it, the user and the index.
         generator: import path ``module:function`` of a :data:`SessionGenerator`.
-        workers: parallel processes (1: in this process).
+        workers: parallel processes (1: in this process), or the CPUs of a local Ray runtime.
         progress: show a progress bar.
+        backend: ``local`` or ``ray`` (see twin.backends).
+        address: Ray cluster address (None: a local Ray runtime).
 
     Returns:
         The manifest written to ``out_dir/manifest.json``.
@@ -125,29 +146,27 @@ def build_dataset(
         raise DatasetError(f"user ids must be non-empty file-safe names, got {bad}")
     if n_sessions < 1 or n_samples < 1:
         raise DatasetError("--sessions and --samples must be positive")
+    check_backend(backend)
     resolve_generator(generator)  # fail before starting workers
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     jobs = [
-        (generator, str(out), u, k, n_samples, session_seed(seed, u, k))
+        (generator, u, k, n_samples, session_seed(seed, u, k))
         for u in users
         for k in range(n_sessions)
     ]
+    todo = [job for job in jobs if not _already_built(out, *job)]
     bar = tqdm(total=len(jobs), desc="sessions", unit="session", disable=not progress)
-    entries: list[SessionEntry] = []
-    if workers <= 1:
-        for job in jobs:
-            entries.append(_build_one(*job))
-            bar.update()
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(_build_one, *job) for job in jobs]
-            for fut in as_completed(futures):
-                entries.append(fut.result())
-                bar.update()
+    bar.update(len(jobs) - len(todo))
+
+    def on_result(i: int, s: SessionArrays) -> None:
+        _, user, k, _, _ = todo[i]
+        write_session(out / session_file_name(user, k), s)
+        bar.update()
+
+    map_units(_build_one, todo, backend, address, workers, on_result)
     bar.close()
-    order = {(u, k): i for i, (_, _, u, k, _, _) in enumerate(jobs)}
-    entries.sort(key=lambda e: order[(e.user, e.session_index)])
+    entries = [_entry(out, u, k, n, sd) for _, u, k, n, sd in jobs]
     return _write_manifest(out, entries, seed, generator)
 
 

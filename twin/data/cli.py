@@ -25,10 +25,16 @@ def build(
     workers: int = typer.Option(1, help="Parallel worker processes."),
     generator: str = typer.Option(DEFAULT_GENERATOR, help="Session generator, module:function."),
     progress: bool = typer.Option(True, help="Show a progress bar."),
+    backend: str = typer.Option("local", help="local (process pool) or ray."),
+    address: str | None = typer.Option(
+        None, help="Ray cluster address (--backend ray; default: a local Ray runtime)."
+    ),
 ) -> None:
-    """Builds K sessions x M samples per user from the twin into OUT."""
+    """Builds K sessions x M samples per user from the twin into OUT (resumable)."""
     user_ids = [u.strip() for u in users.split(",") if u.strip()]
-    m = build_dataset(out, user_ids, sessions, samples, seed, generator, workers, progress)
+    m = build_dataset(
+        out, user_ids, sessions, samples, seed, generator, workers, progress, backend, address
+    )
     typer.echo(f"wrote {len(m.sessions)} sessions of {samples} samples to {out}")
 
 

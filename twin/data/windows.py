@@ -66,6 +66,8 @@ class WindowSet:
         normaliser: the frozen normaliser (fitted on training sessions).
         window: H.
         stride: H/2 for training, 1 for testing.
+        channels: 0-based FSR channels the windows keep, in this order (all 32 when None);
+            they are picked after normalising, so the normaliser stays the 32-channel one.
     """
 
     def __init__(
@@ -74,6 +76,7 @@ class WindowSet:
         normaliser: Normaliser,
         window: int = WINDOW,
         stride: int = TRAIN_STRIDE,
+        channels: Sequence[int] | None = None,
     ) -> None:
         lengths = [len(s) for s in sessions]
         self.index = window_index(lengths, window, stride)
@@ -83,6 +86,8 @@ class WindowSet:
             if sessions
             else np.zeros((0, 32), np.float32)
         )
+        if channels is not None:
+            self.x = np.ascontiguousarray(self.x[:, list(channels)])
         self.y = (
             normaliser.pose(np.concatenate([pose_of(s) for s in sessions]))
             if sessions
@@ -99,7 +104,8 @@ class WindowSet:
         return last[:, None] + self._steps[None, :]
 
     def batch(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Windows ``idx``: x (B, H, 32) float32 and normalised labels y (B, 6) float32."""
+        """Windows ``idx``: x (B, H, C) float32 (C: 32 or the kept channels), normalised labels
+        y (B, 6) float32."""
         idx = np.asarray(idx)
         rows = self.rows(idx)
         return self.x[rows], self.y[rows[:, -1]]

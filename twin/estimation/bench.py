@@ -25,6 +25,7 @@ from twin.estimation import transformer
 from twin.estimation.checkpoint import CHECKPOINTS_DIR, Checkpoint, load_checkpoint
 from twin.estimation.fast import FastTST
 from twin.estimation.onnx_export import export_onnx, onnx_session
+from twin.estimation.reference import MvtsReferenceTST
 from twin.estimation.registry import build_model
 
 
@@ -70,14 +71,18 @@ def _percentiles_ms(times_s: list[float]) -> tuple[float, float]:
 def latency(
     checkpoint: str | Path | None = None, n: int = 2000, seed: int = 0, onnx_dir: Path | None = None
 ) -> dict[str, Any]:
-    """Batch-1 latency on one thread: eager PyTorch, the fast path, and ONNX Runtime.
+    """Batch-1 latency on one thread: eager PyTorch (the project's model and the
+    mvts_transformer-style reference, :mod:`twin.estimation.reference`), the fast path,
+    and ONNX Runtime.
 
     Each path runs ``n`` windows after a warm-up, in this one process and run. Eager and
     ONNX get pre-normalised tensors; the fast path takes raw counts (normaliser folded).
 
     Returns:
         ``eager_p50_ms``, ``eager_p99_ms``, ``fast_p50_ms``, ``fast_p99_ms``,
-        ``onnx_p50_ms``, ``onnx_p99_ms``, ``threads`` (1), ``speedup_p50``, ``n``,
+        ``onnx_p50_ms``, ``onnx_p99_ms``, ``reference_eager_p50_ms``,
+        ``reference_eager_p99_ms``, ``threads`` (1), ``speedup_p50`` (against the
+        project's eager model), ``speedup_vs_reference_p50``, ``n``,
         ``model``, ``fast_max_abs_diff_m`` (fast against eager over the windows).
     """
     torch.set_num_threads(1)
@@ -100,20 +105,24 @@ def latency(
             times.append(time.perf_counter() - t0)
         return times
 
+    reference = MvtsReferenceTST(model)
     with torch.inference_mode():
         eager_t = run(lambda i: model(x_norm[i : i + 1]))
         eager_out = ckpt.normaliser.pose_m(model(x_norm).numpy())
+        reference_t = run(lambda i: reference(x_norm[i : i + 1]))
     fast_t = run(lambda i: fast.forward(windows[i]))
     fast_out = np.stack([fast.forward(w) for w in windows])
     out: dict[str, Any] = {"model": bm.label, "threads": 1, "n": n}
     out["eager_p50_ms"], out["eager_p99_ms"] = _percentiles_ms(eager_t)
     out["fast_p50_ms"], out["fast_p99_ms"] = _percentiles_ms(fast_t)
+    out["reference_eager_p50_ms"], out["reference_eager_p99_ms"] = _percentiles_ms(reference_t)
     if onnx_dir is not None:
         session = onnx_session(export_onnx(model, Path(onnx_dir) / "model.onnx", ckpt.window))
         xs = x_norm.numpy()
         onnx_t = run(lambda i: session.run(["pose"], {"x": xs[i : i + 1]}))
         out["onnx_p50_ms"], out["onnx_p99_ms"] = _percentiles_ms(onnx_t)
     out["speedup_p50"] = out["eager_p50_ms"] / out["fast_p50_ms"]
+    out["speedup_vs_reference_p50"] = out["reference_eager_p50_ms"] / out["fast_p50_ms"]
     out["fast_max_abs_diff_m"] = float(np.abs(fast_out - eager_out).max())
     return out
 

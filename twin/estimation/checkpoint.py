@@ -47,6 +47,8 @@ class Checkpoint:
         normaliser: frozen statistics.
         uncertainty_m: per-joint validation RMSE (m), ``{"elbow": .., "wrist": ..}``.
         record: training record (seed, data, split, config, metrics, times).
+        channels: the 0-based FSR channels the model reads, in input order (a reduced
+            device); empty: all 32.
     """
 
     model: nn.Module
@@ -56,6 +58,7 @@ class Checkpoint:
     normaliser: Normaliser
     uncertainty_m: dict[str, float] = field(default_factory=dict)
     record: dict[str, Any] = field(default_factory=dict)
+    channels: tuple[int, ...] = ()
 
     def config_json(self) -> str:
         """The config.json contents."""
@@ -65,6 +68,7 @@ class Checkpoint:
                 "checkpoint_version": CHECKPOINT_VERSION,
                 "model": self.name,
                 "n_channels": self.n_channels,
+                "channels": list(self.channels),
                 "window": self.window,
                 "params": config_dict(cfg),
                 "uncertainty_m": self.uncertainty_m,
@@ -137,8 +141,13 @@ def load_checkpoint(spec: str | Path) -> Checkpoint:
     try:
         name, n_channels, window = cfg["model"], int(cfg["n_channels"]), int(cfg["window"])
         params = cfg["params"]
+        channels = tuple(int(c) for c in cfg.get("channels", []))
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{folder / 'config.json'}: missing field ({exc})") from exc
+    if channels and len(channels) != n_channels:
+        raise CheckpointError(
+            f"{folder / 'config.json'}: {len(channels)} channels listed for n_channels {n_channels}"
+        )
     normaliser = Normaliser.from_json(
         (folder / "normaliser.json").read_text(), source=str(folder / "normaliser.json")
     )
@@ -162,6 +171,7 @@ def load_checkpoint(spec: str | Path) -> Checkpoint:
         normaliser=normaliser,
         uncertainty_m={k: float(v) for k, v in cfg.get("uncertainty_m", {}).items()},
         record=cfg.get("record", {}),
+        channels=channels,
     )
 
 

@@ -91,3 +91,31 @@ def throughput(
         return
     for k, v in result.items():
         typer.echo(f"{k:22s} {v:.4g}" if isinstance(v, float) else f"{k:22s} {v}")
+
+
+def tune(
+    model: str = typer.Option(..., help="Registry name of the estimator to tune."),
+    data: Path = typer.Option(..., help="Dataset folder (manifest.json + sessions)."),
+    trials: int = typer.Option(..., help="Configurations to try."),
+    out: Path = typer.Option(..., help="Folder for best_config.json, trials.json and summary.md."),
+    seed: int = typer.Option(
+        0, help="Seed of the split, the trials' training and the sampling (train with it)."
+    ),
+    config: Path | None = typer.Option(
+        None, help="Base training config (JSON); its keys are held fixed, not searched."
+    ),
+    backend: str = typer.Option(
+        "local", help="local (trials in turn, median stopping) or ray (Ray Tune, ASHA)."
+    ),
+    address: str | None = typer.Option(
+        None, help="Ray cluster address (--backend ray; default: a local Ray runtime)."
+    ),
+    workers: int = typer.Option(2, help="CPUs of a local Ray runtime."),
+    progress: bool = typer.Option(True, help="Show progress."),
+) -> None:
+    """Searches the estimator's hyper-parameters on the validation sessions (never test)."""
+    from twin.estimation.tune import summary_table, tune_model
+
+    result = tune_model(model, data, trials, out, seed, config, backend, address, workers, progress)
+    typer.echo(summary_table(result))
+    typer.echo(f"best config: {out / 'best_config.json'} (twin train --config it --seed {seed})")

@@ -66,9 +66,10 @@ def predict_windows(
     run = _eager_m(ckpt)
     if fast and isinstance(ckpt.model, transformer.Model):
         # The windows are already normalised: fold an identity counts normaliser.
+        n_in = windows.x.shape[1]
         identity = Normaliser(
-            counts_mean=np.zeros_like(n.counts_mean),
-            counts_std=np.ones_like(n.counts_std),
+            counts_mean=np.zeros(n_in),
+            counts_std=np.ones(n_in),
             pose_mean_m=n.pose_mean_m,
             pose_std_m=n.pose_std_m,
             n_samples=n.n_samples,
@@ -133,7 +134,8 @@ def evaluate_checkpoint(
     by_key = {e.key: e for e in manifest.sessions}
     keys = session_keys_for(ckpt, list(by_key), split)
     sessions = [load_session(data_dir, by_key[k]) for k in keys]
-    windows = WindowSet(sessions, ckpt.normaliser, ckpt.window, TEST_STRIDE)
+    channels = ckpt.channels or None
+    windows = WindowSet(sessions, ckpt.normaliser, ckpt.window, TEST_STRIDE, channels)
     if len(windows) == 0:
         raise DatasetError(f"{data_dir}: sessions {keys} are shorter than one window")
     pred, true, model_s = predict_windows(ckpt, windows)

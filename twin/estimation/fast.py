@@ -9,7 +9,8 @@ of ones in the activations; eval-mode batch norm into the preceding matmul plus 
 per-feature scale of the residual; both pose heads into one block-diagonal MLP; the pose
 de-normalisation into the last layer.
 
-Softmax, over 8 x 128 x 128 scores the bulk of the work, costs one exp pass: the row sums
+Softmax, over 8 x 128 x 128 scores the bulk of the work, costs one exp pass (after a floor
+that keeps exp out of the subnormal range): the row sums
 come out of the values matmul from a row of ones appended to each head's V^T (a zero
 weight row with bias 1), and the max subtraction is left out, optimistically: softmax is
 shift-invariant, so without overflow the result is the same. The row sums then show
@@ -42,6 +43,9 @@ _STABLE_STREAK = 64
 # After the max subtraction, scores below this add < 1e-26 to a row sum of >= 1: clipping
 # them changes nothing in float32 and keeps exp out of the subnormal range.
 _EXP_FLOOR = -60.0
+# exp(x) of float32 stays a normal number for x above ln(FLT_MIN) = -87.34; the floored
+# entries add < 128 * 1.7e-38 to a row sum, below _MIN_ROW_SUM, so they change nothing.
+_EXP_MIN_NORMAL_ARG = -87.0
 
 F32 = np.float32
 
@@ -134,7 +138,10 @@ class _Layer:
         else:
             np.matmul(k_t, q, out=self.scores)
             # Optimistic exp without the max subtraction; its row sums (the last row of
-            # av) show whether any score overflowed or a whole row underflowed.
+            # av) show whether any score overflowed or a whole row underflowed. Scores
+            # are floored first: exp of anything below ln(FLT_MIN) is subnormal, which
+            # x86 computes ~100x slower (trained weights on real windows go there often).
+            self._scores_t.clamp_(min=_EXP_MIN_NORMAL_ARG)
             self._scores_t.exp_()
             np.matmul(v, self.scores, out=self.av)  # (.., dh + 1, H); last row: sums
             # One sum carries any inf/NaN of av; min(row sums) any underflowed row.

@@ -7,6 +7,7 @@ returns None until the buffer is full. The paper-config TST runs on the numpy fa
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,8 +52,17 @@ class StreamingEstimator:
             checkpoint if isinstance(checkpoint, Checkpoint) else load_checkpoint(checkpoint)
         )
         self.window = self.ckpt.window
+        # A reduced-device checkpoint reads only its channels of the 32 in each frame.
+        self._channels = np.asarray(self.ckpt.channels) if self.ckpt.channels else None
+        norm = self.ckpt.normaliser
+        if self._channels is not None:
+            norm = dataclasses.replace(
+                norm,
+                counts_mean=norm.counts_mean[self._channels],
+                counts_std=norm.counts_std[self._channels],
+            )
         self._fast = (
-            FastTST(self.ckpt.model, self.ckpt.normaliser)
+            FastTST(self.ckpt.model, norm)
             if fast and isinstance(self.ckpt.model, transformer.Model)
             else None
         )
@@ -87,7 +97,7 @@ class StreamingEstimator:
             raise InputFormatError(f"frame counts must lie in 0..{ADC_MAX_COUNT}, got {c}")
         self._count += 1
         if self._fast is not None:
-            pose = self._fast.push(c)
+            pose = self._fast.push(c if self._channels is None else c[self._channels])
             return None if pose is None else self._estimate(pose)
         i = self._head
         self._ring[i] = c
@@ -96,7 +106,10 @@ class StreamingEstimator:
         if not self.ready:
             return None
         window = self._ring[i + 1 : i + 1 + self.window]
-        x = torch.from_numpy(self.ckpt.normaliser.counts(window))[None]
+        x_norm = self.ckpt.normaliser.counts(window)
+        if self._channels is not None:
+            x_norm = x_norm[:, self._channels]
+        x = torch.from_numpy(np.ascontiguousarray(x_norm))[None]
         with torch.inference_mode():
             y = self.ckpt.model(x)[0].numpy()
         return self._estimate(self.ckpt.normaliser.pose_m(y))

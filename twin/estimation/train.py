@@ -12,6 +12,7 @@ import dataclasses
 import datetime as dt
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +26,7 @@ from twin.data.manifest import Manifest, load_session, read_manifest
 from twin.data.normalise import Normaliser
 from twin.data.splits import Split, split_by_session, split_by_user
 from twin.data.windows import TEST_STRIDE, WindowSet
+from twin.devices.frames import N_CHANNELS
 from twin.errors import DatasetError
 from twin.estimation import ridge
 from twin.estimation.checkpoint import Checkpoint, save_checkpoint
@@ -56,6 +58,7 @@ class TrainConfig:
         test_users: users held out entirely (by_user).
         threads: torch threads.
         model: model hyper-parameters overriding the model's defaults.
+        channels: 0-based FSR channels the model sees (a reduced device); empty: all 32.
     """
 
     lr: float = 1e-3
@@ -76,6 +79,11 @@ class TrainConfig:
     test_users: tuple[str, ...] = ()
     threads: int = 1
     model: dict[str, Any] = field(default_factory=dict)
+    channels: tuple[int, ...] = ()
+
+
+EpochHook = Callable[[dict[str, float]], bool]
+"""Called with an epoch's record; returns True to stop the phase (e.g. a tuner's decision)."""
 
 
 def load_train_config(path: Path | None, overrides: dict[str, Any] | None = None) -> TrainConfig:
@@ -97,8 +105,9 @@ def load_train_config(path: Path | None, overrides: dict[str, Any] | None = None
     unknown = sorted(set(values) - known)
     if unknown:
         raise DatasetError(f"{path}: unknown training key(s) {unknown}; known: {sorted(known)}")
-    if "test_users" in values:
-        values["test_users"] = tuple(values["test_users"])
+    for key in ("test_users", "channels"):
+        if key in values:
+            values[key] = tuple(values[key])
     return TrainConfig(**values)
 
 
@@ -130,28 +139,48 @@ def make_split(manifest: Manifest, cfg: TrainConfig, seed: int) -> Split:
     raise DatasetError(f"split must be by_session or by_user, got {cfg.split!r}")
 
 
-def prepare_data(data_dir: Path, cfg: TrainConfig, seed: int) -> Data:
-    """Reads the dataset, splits it by session or user, fits the normaliser on train only."""
+def prepare_data(data_dir: Path, cfg: TrainConfig, seed: int, split: Split | None = None) -> Data:
+    """Reads the dataset, splits it by session or user, fits the normaliser on train only.
+
+    Args:
+        split: the sessions per role when given (e.g. a subset of the training sessions);
+            else the split ``cfg`` asks for.
+    """
     manifest = read_manifest(data_dir)
-    split = make_split(manifest, cfg, seed)
+    split = split if split is not None else make_split(manifest, cfg, seed)
     by_key = {e.key: e for e in manifest.sessions}
 
     def load(keys: tuple[str, ...]) -> list:
         return [load_session(data_dir, by_key[k]) for k in keys]
 
+    channels = input_channels(cfg)
     train_s, val_s, test_s = load(split.train), load(split.val), load(split.test)
     normaliser = Normaliser.fit(train_s)
     data = Data(
         manifest=manifest,
         split=split,
         normaliser=normaliser,
-        train=WindowSet(train_s, normaliser, cfg.window, cfg.train_stride),
-        val=WindowSet(val_s, normaliser, cfg.window, cfg.val_stride),
-        test=WindowSet(test_s, normaliser, cfg.window, TEST_STRIDE),
+        train=WindowSet(train_s, normaliser, cfg.window, cfg.train_stride, channels),
+        val=WindowSet(val_s, normaliser, cfg.window, cfg.val_stride, channels),
+        test=WindowSet(test_s, normaliser, cfg.window, TEST_STRIDE, channels),
     )
     if len(data.train) == 0:
         raise DatasetError(f"{data_dir}: the training sessions are shorter than one window")
     return data
+
+
+def input_channels(cfg: TrainConfig) -> tuple[int, ...] | None:
+    """The channels ``cfg`` keeps (None: all 32).
+
+    Raises:
+        DatasetError: an index outside 0..31 or a repeated one.
+    """
+    if not cfg.channels:
+        return None
+    ch = tuple(int(c) for c in cfg.channels)
+    if len(set(ch)) != len(ch) or min(ch) < 0 or max(ch) >= N_CHANNELS:
+        raise DatasetError(f"channels must be distinct indices in 0..{N_CHANNELS - 1}, got {ch}")
+    return ch
 
 
 def _epoch_batches(rng: np.random.Generator, n: int, batch_size: int) -> list[np.ndarray]:
@@ -207,10 +236,12 @@ def _fit_phase(
     seed: int,
     pretrain: bool,
     progress: bool,
+    on_epoch: EpochHook | None = None,
 ) -> dict[str, Any]:
     """One phase with early stopping on the validation sessions; keeps the best weights.
 
     Without validation sessions (``n_val=0``) the training loss stands in for it.
+    ``on_epoch`` (a tuner's early stopping) gets each epoch's record and may stop the phase.
     """
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     epochs = cfg.pretrain_epochs if pretrain else cfg.epochs
@@ -262,6 +293,8 @@ def _fit_phase(
             since_best += 1
             if since_best >= patience:
                 break
+        if on_epoch is not None and on_epoch({**history[-1], "best_val_loss": best}):
+            break
     model.load_state_dict(best_state)
     return {
         "best_epoch": best_epoch,
@@ -278,6 +311,8 @@ def train_model(
     seed: int,
     cfg: TrainConfig | None = None,
     progress: bool = True,
+    split: Split | None = None,
+    on_epoch: EpochHook | None = None,
 ) -> tuple[Checkpoint, dict[str, Any]]:
     """Trains ``model_name`` on a dataset and writes the checkpoint to ``out_dir``.
 
@@ -288,6 +323,9 @@ def train_model(
         seed: the seed of initialisation, dropout, batch order, masks and the split.
         cfg: hyper-parameters (defaults: the paper's).
         progress: progress bars.
+        split: sessions per role; the split ``cfg`` asks for when None.
+        on_epoch: called after every supervised epoch with its record (``epoch``,
+            ``train_loss``, ``val_loss``, ``best_val_loss``); True stops training there.
 
     Returns:
         The checkpoint and its metrics (``val`` and, where there are test sessions, ``test``).
@@ -296,8 +334,10 @@ def train_model(
     set_determinism(seed, cfg.threads)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
-    data = prepare_data(data_dir, cfg, seed)
-    model = build_model(model_name, 32, cfg.window, cfg.model)
+    data = prepare_data(data_dir, cfg, seed, split)
+    channels = input_channels(cfg) or ()
+    n_in = len(channels) or N_CHANNELS
+    model = build_model(model_name, n_in, cfg.window, cfg.model)
     phases: dict[str, Any] = {}
     if isinstance(model, ridge.Model):
         model.fit(
@@ -307,11 +347,11 @@ def train_model(
     else:
         if hasattr(model, "reconstruct") and cfg.pretrain_epochs > 0:
             phases["pretrain"] = _fit_phase(model, data, cfg, rng, seed, True, progress)
-        phases["supervised"] = _fit_phase(model, data, cfg, rng, seed, False, progress)
+        phases["supervised"] = _fit_phase(model, data, cfg, rng, seed, False, progress, on_epoch)
     model.eval()
     train_s = time.perf_counter() - t0
     metrics: dict[str, Any] = {}
-    probe = Checkpoint(model, model_name, 32, cfg.window, data.normaliser)
+    probe = Checkpoint(model, model_name, n_in, cfg.window, data.normaliser, channels=channels)
     for role in ("val", "test"):
         ws: WindowSet = getattr(data, role)
         if len(ws):
@@ -321,9 +361,10 @@ def train_model(
     ckpt = Checkpoint(
         model=model,
         name=model_name,
-        n_channels=32,
+        n_channels=n_in,
         window=cfg.window,
         normaliser=data.normaliser,
+        channels=channels,
         uncertainty_m={j: val[f"{j}_rmse_mm"] / 1000.0 for j in ("elbow", "wrist") if val},
         record={
             "seed": seed,

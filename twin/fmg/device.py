@@ -55,6 +55,7 @@ class SimulatedFsrDevice:
         profile: the wearer (fit of harness and band).
         device_seed: the physical device (part-to-part sensor gains).
         layout: the nominal sites (the device MJCF when omitted).
+        body: the wearer's MyoArm (e.g. scaled to the person); myo-sim's default when omitted.
     """
 
     def __init__(
@@ -62,10 +63,11 @@ class SimulatedFsrDevice:
         profile: UserProfile = REFERENCE_PROFILE,
         device_seed: int = 0,
         layout: FsrLayout | None = None,
+        body: MyoArmBody | None = None,
     ) -> None:
         self.profile = profile
         self.layout = layout if layout is not None else load_layout()
-        self.body = MyoArmBody()
+        self.body = body if body is not None else MyoArmBody()
         self.muscles = MuscleModel(self.body)
         self.sensors = FsrArray.from_seed(device_seed, len(self.layout.names))
         # Labels only, never the signal path: its own model compiled from the same spec.

@@ -3,6 +3,8 @@
 A batch folder holds ``batch.json`` (what was asked, seeds, versions) and one
 ``trials/<trial_id>.json`` per finished trial (written atomically, so an interrupted batch
 leaves only whole files). Re-running the same command skips the trials that are there.
+The trials run on a backend (twin.backends): local processes or Ray; a worker returns the
+summary and the driver writes it, so a Ray cluster needs no shared folder for them.
 A trial's seed depends on the batch seed, the scenario and the trial index, not on the
 policy, so every policy meets the same human motions.
 """
@@ -12,21 +14,21 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from importlib.metadata import version
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
 from policies import make_policy
+from twin.backends import check_backend, map_units
 from twin.errors import TwinError
+from twin.hri.scenarios import SCENARIOS
 from twin.hri.sensing import estimate_stream_for
 from twin.hri.trial import TrialConfig, TrialResult, TrialRunner
 from twin.io import atomic_write_json
 
-_SCENARIO_CODES = {"blocking": 1, "natural": 2}
+_SCENARIO_CODES = {"blocking": 1, "natural": 2, "mocap": 3}
 
 
 def trial_seed(batch_seed: int, scenario: str, index: int) -> int:
@@ -45,6 +47,11 @@ class BatchSpec:
     seed: int
     checkpoint: str = "default"
     rerun: bool = False
+
+    def __post_init__(self) -> None:
+        # Caught here, not in a worker after the pool has started.
+        if self.scenario not in SCENARIOS:
+            raise TwinError(f"unknown scenario {self.scenario!r}; choose one of {SCENARIOS}")
 
     def configs(self) -> list[TrialConfig]:
         return [
@@ -91,8 +98,8 @@ def _run_one(config: TrialConfig, out_dir: str, spec: BatchSpec) -> dict:
     if spec.rerun:
         from twin.record.trial import record_trial
 
+        # Recordings are written where the worker runs: on a cluster, a shared --out.
         summary["recording"] = record_trial(result, Path(out_dir), spec, summary)
-    atomic_write_json(trial_path(Path(out_dir), config), summary)
     return summary
 
 
@@ -116,19 +123,23 @@ def run_batch(
     out_dir: Path,
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict]:
     """Run (or finish) a batch into ``out_dir``; returns the summaries of all its trials.
 
     Args:
         spec: the batch.
         out_dir: batch folder (created; a finished trial in it is not run again).
-        workers: worker processes.
+        workers: worker processes (local backend, or the CPUs of a local Ray runtime).
         progress: called with (done, total) as trials finish.
+        backend: ``local`` or ``ray`` (see twin.backends).
+        address: Ray cluster address (None: a local Ray runtime).
 
     Raises:
         TwinError: ``out_dir`` holds this scenario and policy for another seed.
     """
-    return run_batches([spec], out_dir, workers, progress)
+    return run_batches([spec], out_dir, workers, progress, backend, address)
 
 
 def run_batches(
@@ -136,8 +147,11 @@ def run_batches(
     out_dir: Path,
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict]:
     """Several batches in one pool of workers (each worker builds its scene once)."""
+    check_backend(backend)
     out_dir = Path(out_dir)
     (out_dir / "trials").mkdir(parents=True, exist_ok=True)
     jobs: list[tuple[TrialConfig, BatchSpec]] = []
@@ -156,16 +170,19 @@ def run_batches(
     total, done = len(jobs), len(jobs) - len(todo)
     if progress:
         progress(done, total)
-    if todo:
-        workers = max(1, min(workers, len(todo)))
-        ctx = get_context("spawn")  # MuJoCo and torch are not fork-safe after threads start
-        with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init) as pool:
-            futures = [pool.submit(_run_one, c, str(out_dir), s) for c, s in todo]
-            for fut in as_completed(futures):
-                fut.result()
-                done += 1
-                if progress:
-                    progress(done, total)
+
+    def on_result(i: int, summary: dict) -> None:
+        nonlocal done
+        atomic_write_json(trial_path(out_dir, todo[i][0]), summary)
+        done += 1
+        if progress:
+            progress(done, total)
+
+    # Absolute: a Ray worker does not share the driver's working folder.
+    units = [(c, str(out_dir.resolve()), s) for c, s in todo]
+    map_units(
+        _run_one, units, backend, address, workers, on_result, initializer=_worker_init, spawn=True
+    )
     return [json.loads(trial_path(out_dir, c).read_text()) for c, _ in jobs]
 
 

@@ -21,7 +21,9 @@ app.command("review")(review)
 
 @app.command("run")
 def run(
-    scenario: str = typer.Option(..., help="blocking (session 1) or natural (session 2)."),
+    scenario: str = typer.Option(
+        ..., help="blocking (session 1), natural (session 2) or mocap (real recordings)."
+    ),
     trials: int = typer.Option(60, help="Number of trials."),
     policy: str = typer.Option("pause_resume", help="pause_resume, ssm, oracle or none."),
     workers: int = typer.Option(default_workers(), help="Worker processes."),
@@ -37,6 +39,10 @@ def run(
     rerun: bool = typer.Option(
         False, "--rerun/--no-rerun", help="Write a Rerun recording per trial."
     ),
+    backend: str = typer.Option("local", help="local (process pool) or ray."),
+    address: str | None = typer.Option(
+        None, help="Ray cluster address (--backend ray; default: a local Ray runtime)."
+    ),
 ) -> None:
     """Run a headless batch of trials (parallel, deterministic, resumable)."""
     spec = BatchSpec(scenario, trials, policy, seed, checkpoint, rerun)
@@ -46,7 +52,7 @@ def run(
         bar.n = done
         bar.refresh()
 
-    summaries = run_batch(spec, out, workers, progress)
+    summaries = run_batch(spec, out, workers, progress, backend, address)
     bar.close()
     rows = [r for r in table(summaries)]
     typer.echo(markdown(rows))

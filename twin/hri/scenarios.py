@@ -4,6 +4,9 @@
   them, holds the arm there, and withdraws.
 - ``natural`` (session 2): the user picks up a tool or object on the table and puts it
   down elsewhere, crossing the robot's path on the way or not.
+- ``mocap``: a real recording (Vicon, ``../shared/mocap/hri_animations``: pick-and-place
+  beside a robot and hand-overs), retargeted onto MyoArm, entered from rest and left back
+  to rest; the seed picks the take and where in it the trial starts.
 
 Each trial motion starts with a rest of :data:`PREROLL_S` seconds during which the robot
 waits: the streaming estimator needs a full 128-sample window before its first estimate.
@@ -13,16 +16,20 @@ MyoArm and joined by minimum-jerk segments timed from a sampled peak wrist speed
 
 from __future__ import annotations
 
+import functools
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from twin.errors import IKError
+from twin.errors import IKError, InputFormatError
 from twin.mocap.motion import ArmMotion
+from twin.paths import REPO_ROOT
 from twin.scene.drive import REST_ARM_Q_RAD, human_wrist_ik, min_jerk_motion
 from twin.scene.workstation import Workstation
 
-SCENARIOS = ("blocking", "natural")
+SCENARIOS = ("blocking", "natural", "mocap")
 PREROLL_S = 1.5
 RATE_HZ = 100.0
 #: Wrist targets above the table top for grasping props (m).
@@ -167,12 +174,93 @@ def natural_motion(ws: Workstation, seed: int, path_cross_time_s: float) -> Scen
     return _retry(build, rng)
 
 
+#: Where the ``mocap`` scenario finds its takes: $TWIN_MOCAP_DIR, else the shared copy
+#: beside the repository.
+MOCAP_DIR_ENV = "TWIN_MOCAP_DIR"
+MOCAP_TAKE_FOLDERS = ("hri_animations/PickPlaceCloseHuman", "hri_animations/HumanRobotHandover")
+#: Longest stretch of a take played in one trial (s).
+MOCAP_PLAY_S = 12.0
+
+
+def mocap_takes(root: str | Path | None = None) -> list[Path]:
+    """The recordings the ``mocap`` scenario draws from, in a fixed order.
+
+    Args:
+        root: the MoCap folder (holding ``hri_animations/``); $TWIN_MOCAP_DIR or
+            ``../shared/mocap`` beside the repository when None.
+
+    Raises:
+        InputFormatError: the folder or its takes are missing.
+    """
+    if root is None:
+        root = os.environ.get(MOCAP_DIR_ENV) or REPO_ROOT.parent / "shared" / "mocap"
+    root = Path(root)
+    takes = sorted(p for folder in MOCAP_TAKE_FOLDERS for p in (root / folder).glob("*.csv"))
+    if not takes:
+        raise InputFormatError(
+            f"{root}: no MoCap takes in {', '.join(MOCAP_TAKE_FOLDERS)} "
+            f"(set ${MOCAP_DIR_ENV} to the folder holding hri_animations/)"
+        )
+    return takes
+
+
+@functools.cache
+def _retargeted(path: Path) -> ArmMotion:
+    # Retargeting a take costs seconds; a batch worker replays each take many times.
+    from twin.mocap.load import load_trajectory
+    from twin.mocap.retarget import retarget
+
+    return retarget(load_trajectory(path, split=True)).motion
+
+
+def mocap_motion(
+    seed: int, path_cross_time_s: float, root: str | Path | None = None
+) -> ScenarioMotion:
+    """A stretch of a real recording, entered from rest and left back to rest.
+
+    The take's shoulder-girdle offsets are not replayed (the scene drives the girdle from
+    MyoArm's couplings); its 7 arm joints are, sample for sample at 100 Hz.
+
+    Args:
+        seed: trial seed: picks the take, the stretch and when it starts.
+        path_cross_time_s: when the robot crosses in front of the user (trial time).
+        root: the MoCap folder (see :func:`mocap_takes`).
+    """
+    rng = np.random.default_rng(seed)
+    takes = mocap_takes(root)
+    path = takes[int(rng.integers(len(takes)))]
+    clip = _retargeted(path)
+    n_play = min(len(clip.t_s), round(MOCAP_PLAY_S * RATE_HZ))
+    first = int(rng.integers(0, len(clip.t_s) - n_play + 1))
+    played = clip.arm_q_rad[first : first + n_play]
+    start = max(0.2, PREROLL_S + path_cross_time_s + rng.uniform(-4.0, 0.0))
+    enter_s, leave_s = rng.uniform(0.8, 1.5), rng.uniform(0.8, 1.5)
+    cocon = float(rng.uniform(0.1, 0.3))  # recordings carry no muscle state
+    lead_in = min_jerk_motion(
+        [REST_ARM_Q_RAD, REST_ARM_Q_RAD, played[0]], [start, enter_s], RATE_HZ, cocon
+    )
+    lead_out = min_jerk_motion(
+        [played[-1], REST_ARM_Q_RAD, REST_ARM_Q_RAD], [leave_s, 2.0], RATE_HZ, cocon
+    )
+    q = np.concatenate([lead_in.arm_q_rad[:-1], played, lead_out.arm_q_rad[1:]])
+    desc = f"{path.parent.name}/{path.name} from {first / RATE_HZ:.1f} s at {start:.1f} s"
+    motion = ArmMotion(
+        t_s=np.arange(len(q)) / RATE_HZ,
+        arm_q_rad=q,
+        co_contraction=np.full(len(q), cocon),
+        source={"scenario": "mocap", "seed": seed, "take": str(path), "first_frame": first},
+    )
+    return ScenarioMotion(motion, "mocap", seed, desc)
+
+
 def scenario_motion(
     ws: Workstation, scenario: str, seed: int, path_cross_time_s: float
 ) -> ScenarioMotion:
-    """The human motion of one trial of ``scenario`` (blocking or natural)."""
+    """The human motion of one trial of ``scenario`` (one of :data:`SCENARIOS`)."""
     if scenario == "blocking":
         return blocking_motion(ws, seed, path_cross_time_s)
     if scenario == "natural":
         return natural_motion(ws, seed, path_cross_time_s)
+    if scenario == "mocap":
+        return mocap_motion(seed, path_cross_time_s)
     raise ValueError(f"unknown scenario {scenario!r}; choose one of {SCENARIOS}")

@@ -6,7 +6,9 @@ Kinds (:data:`MOTION_KINDS`):
 - ``flex``: elbow flexion/extension cycles with the upper arm held at varied positions;
 - ``reach``: reach from a rest posture to a target, hold briefly, return;
 - ``hold``: move to a posture and hold it still (seconds);
-- ``mixed``: the paper's session, blocks of the four kinds interleaved.
+- ``rest``: let the arm hang relaxed at the side, as a user does between tasks;
+- ``mixed``: the paper's session, blocks of the four kinds interleaved, with rests between
+  blocks (:data:`REST_BETWEEN_BLOCKS`).
 
 Motion is generated in joint space (:class:`ArmMotion`, 100 Hz): minimum-jerk segments
 between joint-space via-points. Via-points are drawn within comfortable sub-ranges of the
@@ -30,7 +32,7 @@ import numpy as np
 from twin.mocap.motion import ArmMotion
 from twin.scene.human import ARM_JOINTS, ArmKinematics
 
-MOTION_KINDS: tuple[str, ...] = ("scan", "flex", "reach", "hold", "mixed")
+MOTION_KINDS: tuple[str, ...] = ("scan", "flex", "reach", "hold", "rest", "mixed")
 RATE_HZ = 100.0
 #: Range the peak wrist speed of a moving segment is drawn from (m/s).
 PEAK_WRIST_SPEED_M_S = (0.15, 1.8)
@@ -59,6 +61,14 @@ RELAXED_RANGE_RAD = np.array(
 )
 #: Fraction of static holds taken in a relaxed posture.
 RELAXED_HOLD_SHARE = 0.35
+#: The arm hanging at the side (ARM_JOINTS order): the user's rest between tasks, the pose
+#: a worn device sees most in use (the HRI trials start and end there).
+HANGING_RANGE_RAD = np.array(
+    [[0.0, 1.2], [0.05, 0.35], [-0.3, 0.3], [0.1, 0.9], [-0.6, 0.6], [0.0, 0.1], [-0.2, 0.2]]
+)
+#: Probability that a block of a mixed session is followed by a rest, and its length (s).
+REST_BETWEEN_BLOCKS = 0.7
+REST_S = (2.0, 8.0)
 _SEGMENT_S = (0.25, 4.0)
 
 
@@ -183,6 +193,19 @@ def _hold(b: _Builder, seconds: float) -> None:
         b.hold(b.rng.uniform(1.5, 5.0), b.cocontraction(holding=True))
 
 
+def _rest(b: _Builder, seconds: float) -> None:
+    # At least one rest, however short ``seconds`` is (mixed sessions ask for one).
+    end = b.n + seconds * RATE_HZ
+    while True:
+        q = b.rng.uniform(HANGING_RANGE_RAD[:, 0], HANGING_RANGE_RAD[:, 1])
+        b.move(q, b.rng.uniform(0.3, 1.0), b.cocontraction())
+        # Muscles quiet: only tone and a little bracing.
+        b.hold(b.rng.uniform(*REST_S), float(b.rng.uniform(0.0, 0.25)))
+        if b.n >= end:
+            return
+
+
+#: The activity blocks a mixed session interleaves.
 _KINDS: dict[str, Callable[[_Builder, float], None]] = {
     "scan": _scan,
     "flex": _flex,
@@ -198,6 +221,8 @@ def _mixed(b: _Builder, seconds: float) -> None:
         b.rng.shuffle(order)
         for kind in order:
             _KINDS[kind](b, float(b.rng.uniform(8.0, 20.0)))
+            if b.rng.random() < REST_BETWEEN_BLOCKS:
+                _rest(b, 0.0)
             if b.n >= end:
                 return
 
@@ -247,7 +272,7 @@ def generate_session(
     q = np.zeros((0, len(ARM_JOINTS)))
     cc = np.zeros(0)
     while len(q) < n_samples:
-        (_mixed if kind == "mixed" else _KINDS[kind])(b, seconds)
+        (_mixed if kind == "mixed" else _rest if kind == "rest" else _KINDS[kind])(b, seconds)
         q_all = np.concatenate(b.q)
         cc_all = np.concatenate(b.cc)
         q_slow = _limit_speed(q_all, kin)

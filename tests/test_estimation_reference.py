@@ -1,0 +1,34 @@
+"""The mvts_transformer-style reference forward equals the project's TST (it times the same
+computation, written the published way)."""
+
+import torch
+
+from twin.estimation.reference import MvtsReferenceTST
+from twin.estimation.registry import build_model
+
+
+def _trained_like_tst() -> torch.nn.Module:
+    torch.manual_seed(3)
+    m = build_model("transformer", 32, 128)
+    with torch.no_grad():
+        m.train()
+        m(torch.randn(16, 128, 32))  # batch-norm running statistics off their defaults
+    return m.eval()
+
+
+def test_reference_matches_the_model():
+    m = _trained_like_tst()
+    ref = MvtsReferenceTST(m)
+    x = torch.randn(5, 128, 32)
+    with torch.inference_mode():
+        expected, got = m(x), ref(x)
+    assert got.shape == (5, 6)
+    torch.testing.assert_close(got, expected, rtol=0, atol=1e-5)
+
+
+def test_reference_does_not_change_the_model():
+    m = _trained_like_tst()
+    before = {k: v.clone() for k, v in m.state_dict().items()}
+    MvtsReferenceTST(m)(torch.randn(2, 128, 32))
+    for k, v in m.state_dict().items():
+        torch.testing.assert_close(v, before[k], rtol=0, atol=0)

@@ -1,0 +1,289 @@
+"""``transfer``: the Transformer on three new users, zero-shot and fine-tuned (the user table).
+
+The new users are the paper's (CC, SW, UAC), built by the twin (:mod:`twin.reproduce.users`:
+MyoArm scaled from SW, harness and band refitted from CC, SW and UAC). Each contributes
+``transfer_sessions`` sessions of ``transfer_samples`` (paper: 2 x 10,000 to fine-tune and
+10,000 to test), each a new motion and a new donning. Zero-shot: the run's reference
+Transformer on the test session. Fine-tuning, as the paper: only the last layer of each FC
+head (elbow and wrist) is retrained, lr 1e-5, on the fine-tuning sessions; the frozen
+normaliser and encoder stay the reference user's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from twin.data.manifest import load_session, read_manifest
+from twin.data.session import SessionArrays
+from twin.data.windows import TEST_STRIDE, WindowSet
+from twin.estimation import transformer
+from twin.estimation.checkpoint import Checkpoint
+from twin.estimation.evaluate import pose_metrics, predict_windows
+from twin.estimation.train import set_determinism
+from twin.mocap.profile import PAPER_PROFILES
+from twin.reproduce.context import REFERENCE_USER, Context, Report
+from twin.reproduce.users import GENERATOR, TRANSFER_USERS, describe_user
+
+NAME = "transfer"
+#: The paper's fine-tuning learning rate.
+FT_LR = 1e-5
+#: A second fine-tuning of the same layers at training's learning rate: how much the last
+#: layers can gain on the twin when the optimiser is allowed to move them.
+FT_LR_EXTRA = 1e-3
+#: Stride of the fine-tuning windows: dense, so that the few sessions give many steps.
+FT_STRIDE = 8
+#: User table: user -> (elbow ZS, sd, elbow FT, sd, wrist ZS, sd, wrist FT, sd) in mm.
+PAPER_TRANSFER = {
+    "train": (60, 60, None, None, 120, 33, None, None),
+    "user1": (100, 57, 82, 34, 190, 90, 139, 63),
+    "user2": (93, 41, 59, 31, 178, 73, 120, 62),
+    "user3": (99, 42, 69, 37, 178, 79, 122, 65),
+}
+
+
+def last_fc_layers(model: nn.Module) -> list[nn.Linear]:
+    """The last Linear of each FC head (the layers the paper fine-tunes).
+
+    Raises:
+        TypeError: not the paper's Transformer (its heads are what is fine-tuned).
+    """
+    if not isinstance(model, transformer.Model):
+        raise TypeError(f"fine-tuning is defined for the Transformer, got {type(model).__name__}")
+    return [model.elbow_head[-1], model.wrist_head[-1]]
+
+
+def fine_tune(
+    ckpt: Checkpoint,
+    sessions: list[SessionArrays],
+    epochs: int,
+    seed: int,
+    lr: float = FT_LR,
+    batch_size: int = 32,
+    stride: int = FT_STRIDE,
+    progress: bool = False,
+) -> tuple[Checkpoint, list[float]]:
+    """A copy of ``ckpt`` with only its last FC layers retrained on ``sessions``.
+
+    Args:
+        ckpt: the reference model (left unchanged).
+        sessions: the new user's fine-tuning sessions.
+        epochs: passes over their windows.
+        seed: batch order and dropout.
+        lr: AdamW learning rate (the paper's 1e-5).
+        batch_size: windows per step (the paper's 32).
+        stride: stride of the fine-tuning windows.
+        progress: an epoch progress bar.
+
+    Returns:
+        The fine-tuned checkpoint (same normaliser) and the training loss per epoch.
+
+    Raises:
+        TypeError: ``ckpt`` is not the paper's Transformer.
+    """
+    last_fc_layers(ckpt.model)  # the paper's Transformer, or a clear error
+    set_determinism(seed, 1)
+    model = transformer.Model(ckpt.n_channels, ckpt.window, ckpt.model.cfg)
+    model.cfg = ckpt.model.cfg
+    model.load_state_dict(ckpt.model.state_dict())
+    model.eval()  # the frozen part runs as at inference (no dropout)
+    for p in model.parameters():
+        p.requires_grad_(False)
+    tuned = last_fc_layers(model)
+    params = [p for layer in tuned for p in layer.parameters()]
+    for p in params:
+        p.requires_grad_(True)
+    heads = (model.elbow_head, model.wrist_head)
+    ws = WindowSet(sessions, ckpt.normaliser, ckpt.window, stride, ckpt.channels or None)
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=0.0)
+    rng = np.random.default_rng(seed)
+    losses = []
+    for _ in tqdm(range(epochs), desc="fine-tune", disable=not progress):
+        for h in heads:
+            h.train()  # the heads' dropout as in training
+        total = 0.0
+        order = rng.permutation(len(ws))
+        for start in range(0, len(ws), batch_size):
+            x, y = ws.batch(order[start : start + batch_size])
+            loss = nn.functional.mse_loss(model(torch.from_numpy(x)), torch.from_numpy(y))
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(x)
+        losses.append(total / len(ws))
+    model.eval()
+    return dataclasses.replace(ckpt, model=model), losses
+
+
+def _metrics(ckpt: Checkpoint, sessions: list[SessionArrays]) -> dict:
+    ws = WindowSet(sessions, ckpt.normaliser, ckpt.window, TEST_STRIDE, ckpt.channels or None)
+    pred, true, _ = predict_windows(ckpt, ws)
+    return pose_metrics(pred, true)
+
+
+def run(ctx: Context) -> Report:
+    """Zero-shot and fine-tuned errors of the three new users; the user table."""
+    s = ctx.scale
+    ref_ckpt, ref_metrics = ctx.reference_transformer()
+    data_dir = ctx.dataset(
+        "transfer", TRANSFER_USERS, s.transfer_sessions, s.transfer_samples, GENERATOR
+    )
+    manifest = read_manifest(data_dir)
+    rows = [_row(REFERENCE_USER, _train_user(), ref_metrics["test"], None, [])]
+    bar = tqdm(TRANSFER_USERS, desc=NAME, unit="user", disable=not ctx.progress)
+    for i, user in enumerate(bar):
+        bar.set_postfix(user=user)
+        entries = sorted(
+            (e for e in manifest.sessions if e.user == user), key=lambda e: e.session_index
+        )
+        sessions = [load_session(data_dir, e) for e in entries]
+        ft_sessions, test_sessions = sessions[:-1], sessions[-1:]
+        t0 = time.perf_counter()
+        zs = _metrics(ref_ckpt, test_sessions)
+        tuned, losses = fine_tune(ref_ckpt, ft_sessions, s.ft_epochs, ctx.seed + 1 + i)
+        ft = _metrics(tuned, test_sessions)
+        row = _row(user, describe_user(user), zs, ft, losses)
+        extra, extra_losses = fine_tune(
+            ref_ckpt, ft_sessions, s.ft_epochs, ctx.seed + 1 + i, lr=FT_LR_EXTRA
+        )
+        fx = _metrics(extra, test_sessions)
+        row.update(
+            elbow_ft_lr1e3_mm=fx["elbow_rmse_mm"],
+            elbow_ft_lr1e3_sd_mm=fx["elbow_std_mm"],
+            wrist_ft_lr1e3_mm=fx["wrist_rmse_mm"],
+            wrist_ft_lr1e3_sd_mm=fx["wrist_std_mm"],
+            ft_lr1e3_loss=extra_losses,
+        )
+        row["seconds"] = time.perf_counter() - t0
+        row["ft_sessions"] = [e.key for e in entries[:-1]]
+        row["test_sessions"] = [e.key for e in entries[-1:]]
+        rows.append(row)
+    return Report(
+        name=NAME,
+        title="Transfer to new users: zero-shot and fine-tuned (twin beside the paper)",
+        markdown=markdown(rows),
+        results={"rows": rows},
+        config={
+            "fine_tune": {
+                "lr": FT_LR,
+                "extra_lr": FT_LR_EXTRA,
+                "stride": FT_STRIDE,
+                "layers": "last Linear of the elbow and wrist heads",
+                "epochs": s.ft_epochs,
+                "batch_size": 32,
+                "sessions": s.transfer_sessions - 1,
+                "samples_per_session": s.transfer_samples,
+            },
+            "test_samples": s.transfer_samples,
+            "users_generator": GENERATOR,
+        },
+        figures={f"{NAME}.png": figure(rows)},
+    )
+
+
+def _train_user() -> dict:
+    p = PAPER_PROFILES[REFERENCE_USER]
+    return {
+        "user": REFERENCE_USER,
+        "cc_cm": p.chest_circumference_cm,
+        "sw_cm": p.shoulder_width_cm,
+        "uac_cm": p.upper_arm_circumference_cm,
+        "arm_scale": 1.0,
+    }
+
+
+def _row(user: str, body: dict, zs: dict, ft: dict | None, losses: list[float]) -> dict:
+    paper = PAPER_TRANSFER[user]
+    return {
+        **body,
+        "elbow_zs_mm": zs["elbow_rmse_mm"],
+        "elbow_zs_sd_mm": zs["elbow_std_mm"],
+        "wrist_zs_mm": zs["wrist_rmse_mm"],
+        "wrist_zs_sd_mm": zs["wrist_std_mm"],
+        "elbow_ft_mm": ft["elbow_rmse_mm"] if ft else None,
+        "elbow_ft_sd_mm": ft["elbow_std_mm"] if ft else None,
+        "wrist_ft_mm": ft["wrist_rmse_mm"] if ft else None,
+        "wrist_ft_sd_mm": ft["wrist_std_mm"] if ft else None,
+        "ft_loss": losses,
+        "paper": dict(
+            zip(
+                (
+                    "elbow_zs_mm",
+                    "elbow_zs_sd_mm",
+                    "elbow_ft_mm",
+                    "elbow_ft_sd_mm",
+                    "wrist_zs_mm",
+                    "wrist_zs_sd_mm",
+                    "wrist_ft_mm",
+                    "wrist_ft_sd_mm",
+                ),
+                paper,
+                strict=True,
+            )
+        ),
+    }
+
+
+def _pm(a: float | None, b: float | None) -> str:
+    return "-" if a is None else f"{a:.0f} +/- {b:.0f}"
+
+
+def markdown(rows: list[dict]) -> str:
+    """The user table: anthropometrics, ZS and FT errors, twin then paper."""
+    lines = [
+        "| user | CC (cm) | SW (cm) | UAC (cm) | arm scale | elbow ZS | elbow FT | wrist ZS | "
+        "wrist FT | paper elbow ZS / FT | paper wrist ZS / FT | FT at lr 1e-3: elbow / wrist |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        p = r["paper"]
+        lines.append(
+            f"| {r['user']} | {r['cc_cm']:g} | {r['sw_cm']:g} | {r['uac_cm']:g} | "
+            f"{r['arm_scale']:.3f} | {_pm(r['elbow_zs_mm'], r['elbow_zs_sd_mm'])} | "
+            f"{_pm(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
+            f"{_pm(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
+            f"{_pm(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
+            f"{_pm(p['elbow_zs_mm'], p['elbow_zs_sd_mm'])} / "
+            f"{_pm(p['elbow_ft_mm'], p['elbow_ft_sd_mm'])} | "
+            f"{_pm(p['wrist_zs_mm'], p['wrist_zs_sd_mm'])} / "
+            f"{_pm(p['wrist_ft_mm'], p['wrist_ft_sd_mm'])} | "
+            f"{_pm(r.get('elbow_ft_lr1e3_mm'), r.get('elbow_ft_lr1e3_sd_mm'))} / "
+            f"{_pm(r.get('wrist_ft_lr1e3_mm'), r.get('wrist_ft_lr1e3_sd_mm'))} |"
+        )
+    lines += [
+        "",
+        "Errors in mm (RMSE +/- sd of the Euclidean error). FT: the paper's fine-tuning (last "
+        "layer of each FC head, lr 1e-5); the last column fine-tunes the same layers at lr "
+        "1e-3, the twin's check of what those layers can gain. The train row is the reference "
+        "user's own test sessions. The paper's table header says mm, but its CC/SW/UAC "
+        "values are centimetres.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def figure(rows: list[dict]):
+    """Zero-shot and fine-tuned errors per user, twin (solid) and paper (hatched)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    users = [r["user"] for r in rows]
+    x = np.arange(len(users))
+    for ax, joint in zip(axes, ("elbow", "wrist"), strict=True):
+        for j, (mode, colour) in enumerate((("zs", "tab:red"), ("ft", "tab:green"))):
+            twin = [r[f"{joint}_{mode}_mm"] or np.nan for r in rows]
+            paper = [r["paper"][f"{joint}_{mode}_mm"] or np.nan for r in rows]
+            off = -0.3 + 0.2 * j
+            ax.bar(x + off, twin, 0.2, color=colour, label=f"twin {mode.upper()}")
+            ax.bar(x + off + 0.4, paper, 0.2, color=colour, alpha=0.35, hatch="//",
+                   label=f"paper {mode.upper()}")  # fmt: skip
+        ax.set_xticks(x, users)
+        ax.set_ylabel(f"{joint} RMSE (mm)")
+        ax.set_title(joint)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Transfer to new users: zero-shot (ZS) and fine-tuned last FC layers (FT)")
+    fig.tight_layout()
+    return fig
