@@ -12,6 +12,7 @@ optional extra, imported only here and only when ``backend="ray"``.
 
 from __future__ import annotations
 
+import functools
 import os
 import socket
 from collections.abc import Callable, Sequence
@@ -178,7 +179,8 @@ def _map_local(
             done(i, fn(*args))
         return [results[i] for i in range(len(units))]
     ctx = get_context("spawn") if spawn else None
-    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=initializer)
+    init = functools.partial(_init_local_worker, initializer)
+    pool = ProcessPoolExecutor(workers, mp_context=ctx, initializer=init)
     try:
         pending: dict[Future, int] = {pool.submit(fn, *args): i for i, args in enumerate(units)}
         while pending:
@@ -189,6 +191,24 @@ def _map_local(
         # An error or an interrupt drops the queued units instead of waiting for them.
         pool.shutdown(wait=True, cancel_futures=True)
     return [results[i] for i in range(len(units))]
+
+
+def _init_local_worker(initializer: Callable[[], None] | None) -> None:
+    """A pool worker runs one unit at a time on one core, as Ray runs a ``num_cpus=1``
+    task (Ray sets OMP_NUM_THREADS=1 there): torch's and BLAS's own threads would only
+    contend with the other workers (measured: the trial batches ran 1.2-1.6x faster on Ray
+    before the local workers did the same)."""
+    import torch
+
+    torch.set_num_threads(1)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        pass
+    else:
+        threadpool_limits(limits=1)
+    if initializer is not None:
+        initializer()
 
 
 def _map_ray(
