@@ -17,7 +17,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from twin.hri import batch
-from twin.hri.batch import BatchSpec, trial_path
+from twin.hri.batch import BatchSpec
 from twin.hri.trial import TrialConfig, TrialRunner
 from twin.record.review import review_entries, write_review
 from twin.record.scene import VISUAL_GROUPS, forward_kinematics, scene_entities
@@ -227,16 +227,16 @@ def test_outcome_property_events_and_states(chunks, result):
 
 def test_failing_sink_is_noted_and_the_trial_still_scores(tmp_path, runner, monkeypatch):
     """The batch worker records into an unwritable place: ``recordings`` is a file, so no
-    recording can be created under it. The trial JSON is written, with the error."""
+    recording can be created under it. The trial's summary (which the batch driver writes
+    as its JSON) still has the score, with the error."""
     (tmp_path / "trials").mkdir()
     (tmp_path / "recordings").write_text("not a folder")
     monkeypatch.setattr(batch, "_RUNNER", runner)
-    summary = batch._run_one(CONFIG, str(tmp_path), SPEC)
-    written = json.loads(trial_path(tmp_path, CONFIG).read_text())
-    assert written == summary
-    assert written["outcome"] in ("success", "missed_stop", "unnecessary_stop")
-    assert written["recording"] is None
-    assert "recording_error" in written and "recordings" in written["recording_error"]
+    summary = json.loads(json.dumps(batch._run_one(CONFIG, str(tmp_path), SPEC)))
+    assert summary["trial_id"] == CONFIG.trial_id
+    assert summary["outcome"] in ("success", "missed_stop", "unnecessary_stop")
+    assert summary["recording"] is None
+    assert "recording_error" in summary and "recordings" in summary["recording_error"]
 
 
 def test_review_lists_misses_first_with_open_commands(tmp_path, batch_dir, result, capsys):

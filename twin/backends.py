@@ -196,8 +196,8 @@ def _map_local(
 def _init_local_worker(initializer: Callable[[], None] | None) -> None:
     """A pool worker runs one unit at a time on one core, as Ray runs a ``num_cpus=1``
     task (Ray sets OMP_NUM_THREADS=1 there): torch's and BLAS's own threads would only
-    contend with the other workers (measured: the trial batches ran 1.2-1.6x faster on Ray
-    before the local workers did the same)."""
+    contend with the other workers (with two torch threads a trial worker's estimator took
+    28 ms a frame instead of under 1 ms, BENCHMARKS.md `## Estimation`)."""
     import torch
 
     torch.set_num_threads(1)

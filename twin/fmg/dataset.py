@@ -40,7 +40,27 @@ def generate_session(user: str, session_index: int, n_samples: int, seed: int) -
     """
     if user not in PAPER_PROFILES:
         raise DatasetError(f"unknown user {user!r}: choose from {sorted(PAPER_PROFILES)}")
-    device = _device(user)
+    return simulate_session(_device(user), session_index, n_samples, seed, "twin.fmg.dataset")
+
+
+def simulate_session(
+    device: SimulatedFsrDevice,
+    session_index: int,
+    n_samples: int,
+    seed: int,
+    generator: str,
+    extra_meta: dict | None = None,
+) -> SessionArrays:
+    """One session of the paper's protocol on ``device``: a new 'mixed' motion, a new donning.
+
+    Args:
+        device: the wearer's simulated device (body, fit, sensors).
+        session_index: the donning (the device is re-donned every session).
+        n_samples: samples to produce.
+        seed: the session's seed: motion, donning and noise derive from it.
+        generator: recorded as the session's ``generator``.
+        extra_meta: further entries of the session's metadata (before ``donning``).
+    """
     motion_seed = int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
     motion = generate_motion_session(MOTION_KIND, n_samples, motion_seed, device.kinematics)
     rec = device.record(motion, session=session_index, seed=seed)
@@ -50,10 +70,11 @@ def generate_session(user: str, session_index: int, n_samples: int, seed: int) -
         elbow_rel_shoulder_m=rec.labels["elbow_rel_shoulder_m"],
         wrist_rel_shoulder_m=rec.labels["wrist_rel_shoulder_m"],
         meta={
-            "generator": "twin.fmg.dataset",
+            "generator": generator,
             "motion": motion.source,
             "motion_seed": motion_seed,
             "device_seed": int(device.sensors.device_seed),
+            **(extra_meta or {}),
             "donning": rec.donning.record(),
         },
     )

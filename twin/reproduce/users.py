@@ -28,12 +28,11 @@ import numpy as np
 from twin.data.session import SessionArrays
 from twin.errors import DatasetError
 from twin.fmg.body import MyoArmBody, myoarm_spec
-from twin.fmg.dataset import MOTION_KIND
+from twin.fmg.dataset import simulate_session
 from twin.fmg.device import SimulatedFsrDevice
 from twin.fmg.layout import FsrLayout, load_layout
 from twin.mocap.profile import PAPER_PROFILES, UserProfile
 from twin.mocap.retarget import model_segment_lengths, scale_myoarm_spec
-from twin.mocap.synthetic import generate_session as generate_motion_session
 from twin.scene.human import compile_quietly
 
 #: The transfer users of the paper's user table.
@@ -123,21 +122,11 @@ def generate_session(user: str, session_index: int, n_samples: int, seed: int) -
     Raises:
         DatasetError: unknown user.
     """
-    device = user_device(user)
-    motion_seed = int(np.random.SeedSequence([seed, 1]).generate_state(1)[0])
-    motion = generate_motion_session(MOTION_KIND, n_samples, motion_seed, device.kinematics)
-    rec = device.record(motion, session=session_index, seed=seed)
-    return SessionArrays(
-        t_s=rec.frames.t_s,
-        counts=rec.frames.counts,
-        elbow_rel_shoulder_m=rec.labels["elbow_rel_shoulder_m"],
-        wrist_rel_shoulder_m=rec.labels["wrist_rel_shoulder_m"],
-        meta={
-            "generator": GENERATOR,
-            "motion": motion.source,
-            "motion_seed": motion_seed,
-            "device_seed": int(device.sensors.device_seed),
-            "arm_scale": arm_scale(PAPER_PROFILES[user]),
-            "donning": rec.donning.record(),
-        },
+    return simulate_session(
+        user_device(user),
+        session_index,
+        n_samples,
+        seed,
+        GENERATOR,
+        {"arm_scale": arm_scale(PAPER_PROFILES[user])},
     )
