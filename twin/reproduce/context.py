@@ -63,6 +63,11 @@ def versions() -> dict[str, str]:
     return {**package_versions(), "torch": torch.__version__, "matplotlib": matplotlib.__version__}
 
 
+def plus_minus(a: float | None, b: float | None) -> str:
+    """A table cell ``a +/- b`` in whole units, ``-`` where there is no value."""
+    return "-" if a is None else f"{a:.0f} +/- {b:.0f}"
+
+
 def check_finite(x: Any, where: str) -> None:
     """Raises if ``x`` holds a NaN or an infinity (a result that is not a number).
 

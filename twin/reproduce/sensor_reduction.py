@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from tqdm import tqdm
 
-from twin.reproduce.context import Context, Report
+from twin.reproduce.context import Context, Report, plus_minus
 from twin.reproduce.importance import reference_scores
 from twin.reproduce.scale import THRESHOLDS_PCT
 
@@ -88,10 +88,6 @@ def _row(threshold: float | None, keep: list[int], test: dict | None) -> dict:
     return row
 
 
-def _pm(a: float | None, b: float | None) -> str:
-    return "-" if a is None else f"{a:.0f} +/- {b:.0f}"
-
-
 def markdown(rows: list[dict]) -> str:
     """Table III's layout, paper's numbers beside the twin's."""
     lines = [
@@ -103,14 +99,15 @@ def markdown(rows: list[dict]) -> str:
         p = r["paper"]
         thr = "none (all 32)" if r["threshold_pct"] is None else f"{r['threshold_pct']}"
         ref = (
-            f"{p['sensors_retained']} | {_pm(p['wrist_rmse_mm'], p['wrist_std_mm'])} | "
-            f"{_pm(p['elbow_rmse_mm'], p['elbow_std_mm'])}"
+            f"{p['sensors_retained']} | {plus_minus(p['wrist_rmse_mm'], p['wrist_std_mm'])} | "
+            f"{plus_minus(p['elbow_rmse_mm'], p['elbow_std_mm'])}"
             if p
             else "32 | 120 +/- 33 | 60 +/- 60"
         )
         lines.append(
-            f"| {thr} | {r['sensors_retained']} | {_pm(r['wrist_rmse_mm'], r['wrist_std_mm'])} | "
-            f"{_pm(r['elbow_rmse_mm'], r['elbow_std_mm'])} | {ref} |"
+            f"| {thr} | {r['sensors_retained']} | "
+            f"{plus_minus(r['wrist_rmse_mm'], r['wrist_std_mm'])} | "
+            f"{plus_minus(r['elbow_rmse_mm'], r['elbow_std_mm'])} | {ref} |"
         )
     kept = [f"{r['threshold_pct']} %: {r['sensors']}" for r in rows if r["threshold_pct"]]
     return "\n".join(lines) + "\n\nSensors kept (1-based): " + "; ".join(kept) + ".\n"

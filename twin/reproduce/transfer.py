@@ -28,7 +28,7 @@ from twin.estimation.checkpoint import Checkpoint
 from twin.estimation.evaluate import pose_metrics, predict_windows
 from twin.estimation.train import set_determinism
 from twin.mocap.profile import PAPER_PROFILES
-from twin.reproduce.context import REFERENCE_USER, Context, Report
+from twin.reproduce.context import REFERENCE_USER, Context, Report, plus_minus
 from twin.reproduce.users import GENERATOR, TRANSFER_USERS, describe_user
 
 NAME = "transfer"
@@ -230,10 +230,6 @@ def _row(user: str, body: dict, zs: dict, ft: dict | None, losses: list[float]) 
     }
 
 
-def _pm(a: float | None, b: float | None) -> str:
-    return "-" if a is None else f"{a:.0f} +/- {b:.0f}"
-
-
 def markdown(rows: list[dict]) -> str:
     """The user table: anthropometrics, ZS and FT errors, twin then paper."""
     lines = [
@@ -245,16 +241,16 @@ def markdown(rows: list[dict]) -> str:
         p = r["paper"]
         lines.append(
             f"| {r['user']} | {r['cc_cm']:g} | {r['sw_cm']:g} | {r['uac_cm']:g} | "
-            f"{r['arm_scale']:.3f} | {_pm(r['elbow_zs_mm'], r['elbow_zs_sd_mm'])} | "
-            f"{_pm(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
-            f"{_pm(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
-            f"{_pm(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
-            f"{_pm(p['elbow_zs_mm'], p['elbow_zs_sd_mm'])} / "
-            f"{_pm(p['elbow_ft_mm'], p['elbow_ft_sd_mm'])} | "
-            f"{_pm(p['wrist_zs_mm'], p['wrist_zs_sd_mm'])} / "
-            f"{_pm(p['wrist_ft_mm'], p['wrist_ft_sd_mm'])} | "
-            f"{_pm(r.get('elbow_ft_lr1e3_mm'), r.get('elbow_ft_lr1e3_sd_mm'))} / "
-            f"{_pm(r.get('wrist_ft_lr1e3_mm'), r.get('wrist_ft_lr1e3_sd_mm'))} |"
+            f"{r['arm_scale']:.3f} | {plus_minus(r['elbow_zs_mm'], r['elbow_zs_sd_mm'])} | "
+            f"{plus_minus(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
+            f"{plus_minus(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
+            f"{plus_minus(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
+            f"{plus_minus(p['elbow_zs_mm'], p['elbow_zs_sd_mm'])} / "
+            f"{plus_minus(p['elbow_ft_mm'], p['elbow_ft_sd_mm'])} | "
+            f"{plus_minus(p['wrist_zs_mm'], p['wrist_zs_sd_mm'])} / "
+            f"{plus_minus(p['wrist_ft_mm'], p['wrist_ft_sd_mm'])} | "
+            f"{plus_minus(r.get('elbow_ft_lr1e3_mm'), r.get('elbow_ft_lr1e3_sd_mm'))} / "
+            f"{plus_minus(r.get('wrist_ft_lr1e3_mm'), r.get('wrist_ft_lr1e3_sd_mm'))} |"
         )
     lines += [
         "",
