@@ -101,3 +101,29 @@ def test_an_interrupted_build_resumes_without_rebuilding(tmp_path):
     assert again.sessions == first.sessions
     assert [p.stat().st_mtime_ns for p in files] == mtimes
     assert not (tmp_path / ".build-digests.json").exists()
+
+
+#: A generator whose resume key (its model version) the test changes between builds.
+KEYED_MODEL = {"version": 1}
+
+
+def keyed_session(user: str, session_index: int, n_samples: int, seed: int) -> SessionArrays:
+    s = random_session(user, session_index, n_samples, seed + KEYED_MODEL["version"])
+    return s
+
+
+keyed_session.resume_key = lambda: dict(KEYED_MODEL)  # type: ignore[attr-defined]
+
+
+def test_a_changed_resume_key_rebuilds_the_sessions(tmp_path):
+    gen = "test_data_build:keyed_session"
+    first = build_dataset(tmp_path, ["a"], 2, 30, 1, gen, progress=False)
+    assert load_session(tmp_path, first.sessions[0]).meta["resume_key"] == {"version": 1}
+    same = build_dataset(tmp_path, ["a"], 2, 30, 1, gen, progress=False)
+    assert same.sessions == first.sessions
+    KEYED_MODEL["version"] = 2
+    try:
+        changed = build_dataset(tmp_path, ["a"], 2, 30, 1, gen, progress=False)
+    finally:
+        KEYED_MODEL["version"] = 1
+    assert all(a.sha256 != b.sha256 for a, b in zip(changed.sessions, first.sessions, strict=True))

@@ -18,3 +18,15 @@ def test_generator_resolves_and_makes_a_session():
     assert not np.array_equal(s.counts, other.counts)
     with pytest.raises(DatasetError, match="unknown user"):
         gen("nobody", 0, 10, 0)
+
+
+def test_sessions_record_their_donning_and_resume_key():
+    from twin.data.build import resume_key
+    from twin.fmg.donning import DONNING_SPEC, spec_digest
+
+    gen = resolve_generator(DEFAULT_GENERATOR)
+    s = gen("train", 1, 120, 3)
+    assert s.meta["donning"]["spec_digest"] == spec_digest()
+    assert set(s.meta["donning"]["values"]) == {v.name for v in DONNING_SPEC}
+    assert s.meta["resume_key"] == resume_key(DEFAULT_GENERATOR)
+    assert resume_key(DEFAULT_GENERATOR)["donning_spec"] == spec_digest()

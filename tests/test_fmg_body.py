@@ -1,5 +1,6 @@
 """Body state of the replayed arm: MuJoCo kinematics, tendons and inverse dynamics."""
 
+import copy
 import dataclasses
 
 import mujoco
@@ -42,12 +43,15 @@ def test_chunks_equal_the_whole(body):
 def test_inverse_dynamics_agrees_with_mj_inverse_on_the_independent_coordinates(body):
     motion = _motion()
     st = body.state(motion, 30, 31)
-    m, d = body.model, mujoco.MjData(body.model)
+    # The girdle follows the plane-dependent rhythm (twin/body/rhythm.py), which MuJoCo's
+    # one-joint polynomial equalities cannot express: the twin never hands the girdle to the
+    # constraint solver, so inverse dynamics is compared without them, on every DoF.
+    m = copy.copy(body.model)
+    m.eq_active0[:] = 0
+    d = mujoco.MjData(m)
     d.qpos[:], d.qvel[:], d.qacc[:] = st.qpos[0], st.qvel[0], st.qacc[0]
     mujoco.mj_inverse(m, d)
-    C = st.coupling_jac[0]
-    # Constraint forces of the couplings do no work along C: the projections agree.
-    np.testing.assert_allclose(C.T @ d.qfrc_inverse, C.T @ st.qfrc_required[0], atol=1e-3)
+    np.testing.assert_allclose(d.qfrc_inverse, st.qfrc_required[0], atol=1e-6)
     # Actuator lengths and moment arms are MuJoCo's.
     np.testing.assert_allclose(d.actuator_length, st.actuator_length[0])
 
@@ -56,13 +60,12 @@ def test_coupling_jacobian_matches_finite_differences(body):
     q = np.array([[0.7, 1.0, 0.1, 1.0, 0.0, 0.0, 0.0]])
     eps = 1e-6
     jac = body.coupling_jacobian(body.full_qpos(q))[0]
-    k = list(body.independent_qpos).index(
-        body.model.jnt_qposadr[body.model.joint("shoulder_elv_r").id]
-    )
-    dq = np.zeros_like(q)
-    dq[0, 1] = eps
-    fd = (body.full_qpos(q + dq) - body.full_qpos(q - dq))[0] / (2 * eps)
-    np.testing.assert_allclose(jac[:, k], fd, atol=1e-6)
+    for col, joint in ((1, "shoulder_elv_r"), (0, "elv_angle_r")):  # the rhythm reads both
+        k = list(body.independent_qpos).index(body.model.jnt_qposadr[body.model.joint(joint).id])
+        dq = np.zeros_like(q)
+        dq[0, col] = eps
+        fd = (body.full_qpos(q + dq) - body.full_qpos(q - dq))[0] / (2 * eps)
+        np.testing.assert_allclose(jac[:, k], fd, atol=1e-6)
 
 
 def test_short_motion_is_refused(body):

@@ -22,15 +22,40 @@ def test_divider_and_adc_ranges():
     assert fsr.adc_counts(np.array([-1.0, 5.0, 2.5])).tolist() == [0, 1023, 512]
 
 
-def test_hysteresis_band_within_datasheet():
-    t = np.arange(2000) * 0.01
-    ramp = np.r_[np.linspace(0, 4.4, 1000), np.linspace(4.4, 0, 1000)][:, None]
-    out = fsr.play_operator(ramp, 0.5 * fsr.HYSTERESIS_FS * fsr.FULL_SCALE_N)
-    up, down = out[500, 0], out[1499, 0]
-    assert abs(ramp[500, 0] - ramp[1499, 0]) < 0.01
-    band = (down - up) / fsr.FULL_SCALE_N
-    assert 0.02 < band < 0.045
-    assert t.shape == (2000,)
+def _loop_width_n(amplitude_n: float, n: int = 1000) -> float:
+    """Unloading minus loading reading at mid-excursion of a 0 -> A -> 0 triangle."""
+    ramp = np.r_[np.linspace(0, amplitude_n, n), np.linspace(amplitude_n, 0, n)][:, None]
+    out = fsr.hysteresis(ramp)
+    return float(out[3 * n // 2 - 1, 0] - out[n // 2, 0])
+
+
+def test_hysteresis_loop_within_datasheet_and_scales_with_excursion():
+    full = _loop_width_n(fsr.FULL_SCALE_N) / fsr.FULL_SCALE_N
+    assert 0.01 < full < 0.045  # datasheet: < 4.5 % FS over the full range
+    widths = [_loop_width_n(a) for a in (0.25, 1.0, 4.0)]
+    assert 0 < widths[0] < widths[1] < widths[2]
+    # Proportional to the excursion (not a fixed band): loop per newton of excursion within
+    # 25 % across a 16-fold range of excursions.
+    per_n = np.array(widths) / np.array([0.25, 1.0, 4.0])
+    assert per_n.max() < 1.25 * per_n.min()
+
+
+def test_small_reversals_survive_hysteresis():
+    # A 0.1 N wiggle around 1 N (the old fixed 0.09 N dead band erased it entirely).
+    t = np.arange(4000)
+    x = (1.0 + 0.05 * np.sin(2 * np.pi * t / 400))[:, None]
+    out = fsr.hysteresis(x)[1000:, 0]
+    assert np.ptp(out) > 0.8 * np.ptp(x[1000:, 0])
+
+
+def test_hysteresis_is_rate_independent():
+    path = np.r_[np.linspace(0, 3, 50), np.linspace(3, 1, 30)[1:], np.linspace(1, 2.5, 40)[1:]]
+    # The same path ten times slower (every original sample kept, nine more between each).
+    slow = np.interp(np.arange(0, len(path) - 1 + 1e-9, 0.1), np.arange(len(path)), path)
+    fast_out = fsr.hysteresis(path[:, None])[:, 0]
+    slow_out = fsr.hysteresis(slow[:, None])[:, 0]
+    np.testing.assert_allclose(slow_out[::10], fast_out, atol=1e-12)
+    assert np.ptp(fast_out - path) > 0.0  # it does lag
 
 
 def test_creep_under_constant_load_below_5_percent_per_decade():

@@ -1,12 +1,14 @@
 """Muscle states: MuJoCo's muscle curves, static optimisation, co-contraction, proxies."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
 
 from twin.body.motion import ArmMotion
 from twin.fmg.body import MyoArmBody
-from twin.fmg.muscles import MuscleModel, muscle_curves, solve_activations
+from twin.fmg.muscles import GIRDLE_JOINTS, MuscleModel, muscle_curves, solve_activations
 
 
 @pytest.fixture(scope="module")
@@ -71,9 +73,73 @@ def test_co_contraction_raises_antagonists_at_the_same_pose(model):
     assert stiff.torque_residual_nm.max() < 1.0
 
 
-def test_trapezius_proxies_follow_shoulder_load_and_girdle(model):
-    low = model(model.body.state(_hold(np.array([1.2, 0.2, 0, 0.5, 0, 0, 0]), 0.0)))
-    high = model(model.body.state(_hold(np.array([1.2, 1.5, 0, 0.5, 0, 0, 0]), 0.0)))
+def test_trapezius_proxies_follow_the_girdle_torque_demand(model):
+    def at(q):
+        st = model.body.state(_hold(np.array(q), 0.0))
+        ms = model(st)
+        return st, ms
+
     ut = model.names.index("TRAPupper")
-    assert high.activation[2, ut] > low.activation[2, ut] + 0.05
-    assert high.fibre_length_norm[2, ut] < low.fibre_length_norm[2, ut]  # scapula elevated
+    # Abduction at 90 degrees asks the girdle for more clavicle elevation torque than flexion
+    # at 90 degrees; the upper trapezius follows that demand (the old fixed share of the
+    # elevation torque moved the other way).
+    st_abd, abd = at([0.0, 1.57, 0, 0.3, 0, 0, 0])
+    st_flex, flex = at([1.57, 1.57, 0, 0.3, 0, 0, 0])
+    d_abd = model.girdle_demand_nm(st_abd, abd.force_n[:, : model.n_myo])[2]
+    d_flex = model.girdle_demand_nm(st_flex, flex.force_n[:, : model.n_myo])[2]
+    sc_elev = list(GIRDLE_JOINTS).index("sternoclavicular_r3_r")
+    assert d_abd[sc_elev] > d_flex[sc_elev] + 3.0
+    assert abd.activation[2, ut] > flex.activation[2, ut] + 0.05
+    # The moment arms come from the geometry: a finite difference of the proxy length.
+    st = st_abd
+    arms = model.proxy_moment_arms(st)[2]
+    m, d = model.model, model.body.data
+    eps = 1e-6
+    for g, j in enumerate(model.girdle_jnt):
+        q = st.qpos[2].copy()
+        adr = m.jnt_qposadr[j]
+        lengths = []
+        for sign in (1, -1):
+            q2 = q.copy()
+            q2[adr] += sign * eps
+            d.qpos[:] = q2
+            mujoco.mj_kinematics(m, d)
+            xs = dataclasses.replace(
+                st, xpos=d.xpos.copy()[None], xmat=d.xmat.reshape(-1, 3, 3).copy()[None]
+            )
+            lengths.append(model.proxy_lengths(xs)[0])
+        np.testing.assert_allclose(arms[:, g], (lengths[0] - lengths[1]) / (2 * eps), atol=1e-5)
+    assert abd.fibre_length_norm[2, ut] < 1.0  # the clavicle elevated: the UT shortened
+
+
+def test_length_ranges_hold_every_muscle_in_a_physiological_band(model):
+    # myo-sim's LAT1 range (0.377-0.454 m) missed its path (0.25-0.35 m): fibre length < 0.
+    from twin.fmg.tissue import FIBRE_LENGTH_BAND
+
+    m = model.model
+    rng = np.random.default_rng(7)
+    lo, hi = model.body.arm_range_rad.T
+    q = rng.uniform(lo, hi, (400, 7))
+    qpos = model.body.full_qpos(q)
+    length = np.empty((len(q), m.nu))
+    for k in range(len(q)):
+        model.body.data.qpos[:] = qpos[k]
+        mujoco.mj_kinematics(m, model.body.data)
+        mujoco.mj_tendon(m, model.body.data)
+        mujoco.mj_transmission(m, model.body.data)
+        length[k] = model.body.data.actuator_length
+    _, _, L = muscle_curves(
+        length, np.zeros_like(length), m.actuator_gainprm, m.actuator_biasprm, model.length_range
+    )
+    rng0, rng1 = m.actuator_gainprm[:, 0], m.actuator_gainprm[:, 1]
+    lmin, lmax = m.actuator_gainprm[:, 4], m.actuator_gainprm[:, 5]
+    assert np.isfinite(L).all()
+    # Every muscle inside its force-length curve's support, never below zero; those the arm
+    # moves within their own normalised range (MuJoCo's definition of lengthrange), with a
+    # margin for poses the sample that made the range missed.
+    assert (L > 0.0).all() and (L >= lmin).all() and (L <= lmax).all()
+    moves = np.ptp(length, axis=0) > 0.005
+    assert moves.sum() > 40
+    assert (L[:, moves] > rng0[moves] - 0.1).all() and (L[:, moves] < rng1[moves] + 0.1).all()
+    lat1 = model.names.index("LAT1")
+    assert FIBRE_LENGTH_BAND[0] - 0.1 < L[:, lat1].min() and L[:, lat1].max() < 1.8

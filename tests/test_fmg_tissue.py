@@ -76,3 +76,30 @@ def test_moving_scapula_presses_the_harness_and_not_the_band(parts):
     np.testing.assert_allclose(rest, 0.0, atol=1e-9)
     assert np.abs(raised[:, layout.indices("arm_band")]).max() == 0.0
     assert np.abs(raised[:, layout.indices("harness_back")]).max() > 0.003
+
+
+@pytest.mark.slow
+def test_no_nan_or_saturated_counts_over_random_in_range_poses(parts):
+    # 10^5 static poses drawn uniformly within MyoArm's joint ranges (girdle coupled): every
+    # button force finite and in a physical range, no channel saturated by a model bug.
+    from twin.fmg import fsr
+
+    body, muscles, layout, tissue = parts
+    rng = np.random.default_rng(2024)
+    lo, hi = body.arm_range_rad.T
+    n_total, chunk = 100_000, 2500
+    worst = 0.0
+    for _ in range(n_total // chunk):
+        q = rng.uniform(lo, hi, (chunk, 7))
+        qpos = body.full_qpos(q)
+        zero = np.zeros((chunk, body.model.nv))
+        st = body._state(np.zeros(chunk), qpos, zero, zero, rng.uniform(0, 1, chunk))
+        ms = muscles(st)
+        assert np.isfinite(ms.activation).all() and np.isfinite(ms.fibre_length_norm).all()
+        f = tissue.forces_n(st, ms)
+        assert np.isfinite(f).all() and (f >= 0).all()
+        worst = max(worst, float(f.max()))
+        counts = fsr.static_counts(f)
+        assert (counts < 1023).all()
+    # A bulge of a few mm on a ~100 N/m holder plus ~1 N preload: newtons, not tens of them.
+    assert worst < 15.0

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from twin.body.rhythm import ELEVATION_JOINT, PLANE_JOINT, plane_factor, plane_slopes
 from twin.errors import ModelResolutionError
 
 MYOARM_MODEL_NAME = "myoarm_r"
@@ -140,6 +141,10 @@ class JointCoupling:
         dependent_ref: qpos0 of the dependent joint.
         independent_ref: qpos0 of the independent joint.
         coefficients: polynomial coefficients a0..a4 (MuJoCo ``polycoef``).
+        plane_qpos: qpos address of the plane of elevation when the coupling has a
+            plane-dependent term (:mod:`twin.body.rhythm`), else -1.
+        plane_slope: that term's slope: ``+ plane_slope * x * plane_factor(q[plane])`` with
+            ``x = q[ind] - q0[ind]`` (the independent joint is then the elevation).
     """
 
     dependent_qpos: int
@@ -147,6 +152,8 @@ class JointCoupling:
     dependent_ref: float
     independent_ref: float
     coefficients: np.ndarray
+    plane_qpos: int = -1
+    plane_slope: float = 0.0
 
 
 def joint_couplings(model: mujoco.MjModel, prefix: str = "") -> list[JointCoupling]:
@@ -158,6 +165,13 @@ def joint_couplings(model: mujoco.MjModel, prefix: str = "") -> list[JointCoupli
         prefix: name prefix of the human's joints in ``model``.
     """
     couplings = []
+    slopes = plane_slopes()
+    plane_adr = elev_adr = -1
+    try:
+        plane_adr = int(model.jnt_qposadr[model.joint(prefix + PLANE_JOINT).id])
+        elev_adr = int(model.jnt_qposadr[model.joint(prefix + ELEVATION_JOINT).id])
+    except KeyError:
+        pass  # not a MyoArm shoulder: no plane terms
     for i in range(model.neq):
         if model.eq_type[i] != mujoco.mjtEq.mjEQ_JOINT:
             continue
@@ -165,6 +179,8 @@ def joint_couplings(model: mujoco.MjModel, prefix: str = "") -> list[JointCoupli
         if not model.joint(j1).name.startswith(prefix) or j2 < 0:
             continue
         a1, a2 = int(model.jnt_qposadr[j1]), int(model.jnt_qposadr[j2])
+        slope = slopes.get(model.joint(j1).name[len(prefix) :], 0.0)
+        with_plane = slope != 0.0 and a2 == elev_adr and plane_adr >= 0
         couplings.append(
             JointCoupling(
                 dependent_qpos=a1,
@@ -172,6 +188,8 @@ def joint_couplings(model: mujoco.MjModel, prefix: str = "") -> list[JointCoupli
                 dependent_ref=float(model.qpos0[a1]),
                 independent_ref=float(model.qpos0[a2]),
                 coefficients=np.array(model.eq_data[i][:5], dtype=float),
+                plane_qpos=plane_adr if with_plane else -1,
+                plane_slope=slope if with_plane else 0.0,
             )
         )
     return couplings
@@ -186,6 +204,11 @@ def apply_couplings(couplings: list[JointCoupling], qpos: np.ndarray) -> None:
     x = qpos[..., ind] - np.array([c.independent_ref for c in couplings])
     a = np.array([c.coefficients for c in couplings])  # (K, 5)
     y = a[:, 0] + x * (a[:, 1] + x * (a[:, 2] + x * (a[:, 3] + x * a[:, 4])))
+    # The plane-dependent scapulohumeral rhythm (twin/body/rhythm.py).
+    slope = np.array([c.plane_slope for c in couplings])
+    if slope.any():
+        plane = np.array([max(c.plane_qpos, 0) for c in couplings])
+        y = y + slope * x * plane_factor(qpos[..., plane])[0]
     qpos[..., dep] = np.array([c.dependent_ref for c in couplings]) + y
 
 

@@ -85,8 +85,10 @@ def _build_one(generator_spec: str, user: str, k: int, n_samples: int, seed: int
         raise DatasetError(
             f"{generator_spec} returned {len(s)} samples for {user}/{k}, asked for {n_samples}"
         )
+    key = resume_key(generator_spec)
     s.meta = {
         **s.meta,
+        **({"resume_key": key} if key is not None else {}),
         "user": user,
         "session_index": k,
         "seed": seed,
@@ -118,12 +120,23 @@ def _recorded_digests(out: Path) -> dict[str, str]:
     return digests
 
 
+def resume_key(generator: str) -> dict | None:
+    """What else a kept session must have been made with: the generator's ``resume_key()``.
+
+    A generator may carry a ``resume_key`` attribute, a function returning a JSON-able dict
+    (the twin's: the donning spec and the device model's ids); a session file whose
+    ``meta["resume_key"]`` differs is built again. None when the generator has none.
+    """
+    key = getattr(resolve_generator(generator), "resume_key", None)
+    return dict(key()) if callable(key) else None
+
+
 def _already_built(
     out: Path, generator: str, user: str, k: int, n: int, seed: int, digests: dict[str, str]
 ) -> bool:
-    """A whole session file from this generator, seed and length that an earlier build
-    wrote and recorded: its sha256 must be the manifest's, else it is built again (a
-    tampered or foreign file is never vouched for with a fresh digest)."""
+    """A whole session file from this generator, seed, length and resume key that an
+    earlier build wrote and recorded: its sha256 must be the manifest's, else it is built
+    again (a tampered or foreign file is never vouched for with a fresh digest)."""
     path = out / session_file_name(user, k)
     if not path.is_file():
         return False
@@ -134,7 +147,9 @@ def _already_built(
     except DatasetError:
         return False  # half a file or another format: built again
     made_by = (s.meta.get("generator"), s.meta.get("seed"), s.meta.get("user"))
-    return len(s) == n and made_by == (generator, seed, user)
+    key = resume_key(generator)
+    same_key = key is None or s.meta.get("resume_key") == key
+    return len(s) == n and made_by == (generator, seed, user) and same_key
 
 
 def build_dataset(

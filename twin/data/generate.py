@@ -13,7 +13,8 @@ from twin import seeds
 from twin.body.profile import PAPER_PROFILES
 from twin.data.session import SessionArrays
 from twin.errors import DatasetError
-from twin.fmg.device import SimulatedFsrDevice
+from twin.fmg.device import DEVICE_MODEL, SimulatedFsrDevice
+from twin.fmg.donning import spec_digest
 from twin.mocap.synthetic import generate_session as generate_motion_session
 
 MOTION_KIND = "mixed"
@@ -40,6 +41,15 @@ def generate_session(user: str, session_index: int, n_samples: int, seed: int) -
     if user not in PAPER_PROFILES:
         raise DatasetError(f"unknown user {user!r}: choose from {sorted(PAPER_PROFILES)}")
     return simulate_session(_device(user), session_index, n_samples, seed, "twin.data.generate")
+
+
+def session_resume_key() -> dict:
+    """What a dataset session depends on besides (generator, seed, user, length): the device
+    model's version and the donning spec (``twin dataset build`` rebuilds on a change)."""
+    return {"device_model": DEVICE_MODEL, "donning_spec": spec_digest()}
+
+
+generate_session.resume_key = session_resume_key  # type: ignore[attr-defined]
 
 
 def simulate_session(
@@ -73,6 +83,7 @@ def simulate_session(
             "motion": motion.source,
             "motion_seed": motion_seed,
             "device_seed": int(device.sensors.device_seed),
+            "resume_key": session_resume_key(),
             **(extra_meta or {}),
             "donning": rec.donning.record(),
         },

@@ -21,6 +21,7 @@ import numpy as np
 
 from twin.body.motion import GIRDLE_OFFSET_JOINTS, GIRDLE_PHANTOM_JOINTS, ArmMotion
 from twin.body.myoarm import MyoArm
+from twin.body.rhythm import plane_factor
 
 
 @dataclass
@@ -40,6 +41,8 @@ class BodyState:
         moment: muscle moment arms d length / d qpos (m/rad), (T, nu, nv).
         xpos: body positions (m), (T, nbody, 3).
         xmat: body orientations, (T, nbody, 3, 3).
+        xanchor: joint anchors in the world (m), (T, njnt, 3).
+        xaxis: joint axes in the world, (T, njnt, 3).
         co_contraction: antagonist co-contraction drive in [0, 1], (T,).
     """
 
@@ -54,6 +57,8 @@ class BodyState:
     moment: np.ndarray
     xpos: np.ndarray
     xmat: np.ndarray
+    xanchor: np.ndarray
+    xaxis: np.ndarray
     co_contraction: np.ndarray
 
     def __len__(self) -> int:
@@ -115,6 +120,10 @@ class MyoArmBody(MyoArm):
             x = qpos[:, c.independent_qpos] - c.independent_ref
             a = c.coefficients
             dy = a[1] + x * (2 * a[2] + x * (3 * a[3] + x * 4 * a[4]))
+            if c.plane_qpos >= 0:  # the plane-dependent rhythm (twin/body/rhythm.py)
+                f, df = plane_factor(qpos[:, c.plane_qpos])
+                dy = dy + c.plane_slope * f
+                jac[:, c.dependent_qpos, self._col_of[c.plane_qpos]] += c.plane_slope * x * df
             jac[:, c.dependent_qpos, self._col_of[c.independent_qpos]] += dy
         return jac
 
@@ -155,6 +164,8 @@ class MyoArmBody(MyoArm):
         mom_vals = np.empty((n, len(d.actuator_moment)))
         xpos = np.empty((n, m.nbody, 3))
         xmat = np.empty((n, m.nbody, 9))
+        xanchor = np.empty((n, m.njnt, 3))
+        xaxis = np.empty((n, m.njnt, 3))
         # Views bound once: the loop is MuJoCo-bound, keep Python's share small.
         q_v, v_v, a_v = d.qpos, d.qvel, d.qacc
         len_v, mom_v, xpos_v, xmat_v = d.actuator_length, d.actuator_moment, d.xpos, d.xmat
@@ -174,6 +185,8 @@ class MyoArmBody(MyoArm):
             mom_vals[k] = mom_v
             xpos[k] = xpos_v
             xmat[k] = xmat_v
+            xanchor[k] = d.xanchor
+            xaxis[k] = d.xaxis
         if not np.array_equal(d.moment_colind[: self._nnz], self._colind[: self._nnz]):
             raise RuntimeError("MyoArm's moment-arm sparsity changed during the motion")
         moment = np.zeros((n, m.nu, m.nv))
@@ -190,5 +203,7 @@ class MyoArmBody(MyoArm):
             moment=moment,
             xpos=xpos,
             xmat=xmat.reshape(n, m.nbody, 3, 3),
+            xanchor=xanchor,
+            xaxis=xaxis,
             co_contraction=np.asarray(cc, dtype=float).copy(),
         )

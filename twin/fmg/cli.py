@@ -85,9 +85,15 @@ def simulate(
     ),
     device_seed: int = typer.Option(0, help="The physical device (part-to-part sensor gains)."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),
+    donning: Path = typer.Option(
+        None,
+        help="Replay a recorded donning (JSON: a donning record, or a run's meta with one) "
+        "instead of drawing the session's.",
+    ),
 ) -> None:
     """Simulate one session: counts (frames x 32) and the elbow/wrist labels, to an NPZ."""
     from twin.fmg.device import SimulatedFsrDevice
+    from twin.fmg.donning import load_donning_values
 
     seeds.check_seed(seed)
     seeds.check_seed(device_seed, "--device-seed")
@@ -100,19 +106,26 @@ def simulate(
     from_file = (
         None if motion.startswith("synthetic:") else _motion(motion, seconds, seed, session, None)
     )
+    donning_values = None if donning is None else load_donning_values(donning)[0]
     device = SimulatedFsrDevice(profile=_profile(profile), device_seed=device_seed)
+    fit = None
+    if donning_values is not None:
+        fit = device.replay_donning(
+            donning_values, session=session, seed=seed, where=str(donning)
+        )
     arm_motion = (
         from_file
         if from_file is not None
         else _motion(motion, seconds, seed, session, device.kinematics)
     )
-    rec = device.record(arm_motion, session=session, seed=seed)
+    rec = device.record(arm_motion, session=session, seed=seed, donning=fit)
     meta = {
         "seed": seed,
         "session": session,
         "device_seed": device_seed,
         "motion": arm_motion.source,
         "donning": rec.donning.record(),
+        "donning_replayed_from": None if donning is None else str(donning),
     }
     atomic_save_npz(
         out,
@@ -185,7 +198,7 @@ def report(
 ) -> None:
     """Per-channel ranges and the sensitivity to pose, co-contraction and donning."""
     from twin.fmg.device import SimulatedFsrDevice
-    from twin.fmg.report import write_report
+    from twin.fmg.report import donning_spec_text, write_report
     from twin.mocap.synthetic import RATE_HZ, generate_session
 
     seeds.check_seed(seed)
@@ -197,4 +210,5 @@ def report(
         files = {"md": str(out / "report.md"), "json": str(out / "report.json")}
         typer.echo(json.dumps({"out": str(out), "files": files, "seed": seed}))
         return
+    typer.echo(donning_spec_text())
     typer.echo(f"wrote {out / 'report.md'} and {out / 'report.json'}")

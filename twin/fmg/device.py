@@ -18,7 +18,7 @@ from twin.body.kinematics import ArmKinematics
 from twin.body.motion import ArmMotion
 from twin.body.profile import UserProfile
 from twin.fmg.body import MyoArmBody
-from twin.fmg.donning import REFERENCE_PROFILE, Donning, don
+from twin.fmg.donning import REFERENCE_PROFILE, Donning, don, realise
 from twin.fmg.fsr import FsrArray
 from twin.fmg.labels import arm_labels
 from twin.fmg.layout import FsrLayout, load_layout
@@ -26,6 +26,11 @@ from twin.fmg.muscles import MuscleModel
 from twin.fmg.tissue import TissueModel
 from twin.frames import SAMPLE_RATE_HZ, FsrFrames
 
+#: The device model's version: changes whenever the physics change what a session reads
+#: (dataset builds key their resumption on it). 2: issue 14 (donning spec, excursion-scaled
+#: hysteresis, recomputed length ranges, bone occlusion, compartments, girdle-driven
+#: trapezius, plane-dependent rhythm).
+DEVICE_MODEL = "fmg-2"
 #: Frames per pass through the batched muscle and tissue stages (bounds memory).
 CHUNK_FRAMES = 1024
 
@@ -88,6 +93,21 @@ class SimulatedFsrDevice:
             self.layout, seed, session, self._humerus_axis_local, self._lateral_local, self.profile
         )
 
+    def replay_donning(
+        self, values: dict, session: int = 0, seed: int | None = None, where: str = "donning"
+    ) -> Donning:
+        """A recorded donning (its drawn values) on this wearer, e.g. from ``--donning FILE``."""
+        return realise(
+            self.layout,
+            values,
+            self._humerus_axis_local,
+            self._lateral_local,
+            self.profile,
+            seed=seed,
+            session=session,
+            where=where,
+        )
+
     def forces_n(self, motion: ArmMotion, donning: Donning) -> np.ndarray:
         """Button forces (N), (T, 32), from the simulated body (muscles, tissue, strap)."""
         tissue = TissueModel(self.body, self.muscles, self.layout, donning)
@@ -115,13 +135,21 @@ class SimulatedFsrDevice:
         counts = self.sensors.counts(force, t, donning.temperature_rise_at(t), rng)
         return FsrFrames.from_counts(motion.t_s, counts), force
 
-    def record(self, motion: ArmMotion, session: int, seed: int) -> FmgRecording:
+    def record(
+        self, motion: ArmMotion, session: int, seed: int, donning: Donning | None = None
+    ) -> FmgRecording:
         """Simulate one session: re-don, read the sensors, and label from the kinematics.
 
         The motion is first resampled to the device's 100 Hz when it comes at another rate.
+
+        Args:
+            motion: the arm's motion.
+            session: the session number (the donning and the noise stream).
+            seed: the run's seed.
+            donning: a given fit (a replayed one) instead of drawing the session's.
         """
         motion = at_device_rate(motion)
-        donning = self.don(seed, session)
+        donning = self.don(seed, session) if donning is None else donning
         frames, force = self.counts(motion, donning, seed)
         return FmgRecording(
             frames=frames,

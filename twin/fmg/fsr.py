@@ -8,11 +8,14 @@ sits on the high side of a divider to the 5 V rail with the 150 kOhm resistor to
 
 so that the Arduino's 10-bit counts rise with force (0 with the button unloaded, > 5 MOhm).
 The sensor's own imperfections follow the datasheet: hysteresis < 4.5 % of full scale (a
-play operator of width ``HYSTERESIS_FS`` x full scale), drift < 5 % per logarithmic time
-decade under constant load (a sum of first-order lags at 1, 10, 100, 1000 s), +0.36 %/C
-sensitivity to temperature; plus conductance noise, electrical noise, ADC quantisation and
-multiplexer carry-over (the ADC's sample-and-hold sees the previous channel through the
-high source impedance). Parameters: docs/fmg-model.md.
+rate-independent Prandtl-Ishlinskii operator whose loop grows in proportion to the
+excursion: a share ``HYSTERESIS_SHARE`` of the force passes through play operators with
+log-spaced thresholds up to half the full scale, so a small reversal keeps > 84 % of its
+amplitude and the loop over the full range is ``HYSTERESIS_FS`` of full scale), drift
+< 5 % per logarithmic time decade under constant load (a sum of first-order lags at 1,
+10, 100, 1000 s), +0.36 %/C sensitivity to temperature; plus conductance noise, electrical
+noise, ADC quantisation and multiplexer carry-over (the ADC's sample-and-hold sees the
+previous channel through the high source impedance). Parameters: docs/fmg-model.md.
 """
 
 from __future__ import annotations
@@ -32,7 +35,13 @@ FULL_SCALE_N = 4.448  # A301 standard range, 1 lb
 G_PER_N = 1.0 / (50e3 * FULL_SCALE_N)
 G_MAX_S = 1.0 / 2e3  # film saturation: R_fsr no lower than ~2 kOhm
 PART_GAIN_LOG_SD = 0.15  # part-to-part sensitivity spread (~ +-15 %)
-HYSTERESIS_FS = 0.04  # loading/unloading band, fraction of full scale (< 4.5 %)
+HYSTERESIS_FS = 0.03  # loop width over the full 0-FS-0 cycle, fraction of FS (< 4.5 %)
+#: Play thresholds of the Prandtl-Ishlinskii operator, log-spaced (octaves) from FS/256 to
+#: FS/2: a scale-free density, so the loop of an excursion A is ~ proportional to A.
+HYSTERESIS_N_PLAYS = 8
+#: Share of the force through the plays; with these thresholds the mean play loop is 0.187 A,
+#: so 0.16 gives a full-range loop of 3.0 % FS.
+HYSTERESIS_SHARE = 0.16
 CREEP_PER_DECADE = 0.03  # under constant load (< 5 % per log time decade)
 CREEP_TAUS_S = (1.0, 10.0, 100.0, 1000.0)
 TEMP_COEFF_PER_C = 0.0036  # sensitivity change per degree C
@@ -65,10 +74,11 @@ def static_counts(force_n: np.ndarray, gain: np.ndarray | float = 1.0) -> np.nda
     return adc_counts(divider_v(conductance_s(force_n, gain)))
 
 
-def play_operator(x: np.ndarray, half_width: float) -> np.ndarray:
-    """Backlash (play) hysteresis along axis 0: output lags by up to ``half_width``.
+def play_operator(x: np.ndarray, half_width: float | np.ndarray) -> np.ndarray:
+    """Backlash (play) operator along axis 0: output lags by up to ``half_width``.
 
-    Loading reads ``x - r``, unloading ``x + r``: a band of 2 r.
+    Loading reads ``x - r``, unloading ``x + r``: a band of 2 r. ``half_width`` broadcasts
+    against a frame ``x[t]`` (one threshold per trailing column).
     """
     y = np.empty_like(x)
     y[0] = x[0]
@@ -78,6 +88,27 @@ def play_operator(x: np.ndarray, half_width: float) -> np.ndarray:
         prev = np.minimum(np.maximum(prev, lo[t]), hi[t])
         y[t] = prev
     return y
+
+
+def hysteresis(force_n: np.ndarray, full_scale_n: float = 0.0) -> np.ndarray:
+    """Rate-independent hysteresis along axis 0 whose loop scales with the excursion.
+
+    ``F' = (1 - s) F + s mean_k play(F, r_k)`` with ``r_k = FS / 2^(K - k)``, ``k = 1..K``
+    (a Prandtl-Ishlinskii operator with a log-uniform threshold density). An excursion A opens
+    a loop of about ``0.18 s A`` at mid-range (``HYSTERESIS_FS`` x FS over the full range); a
+    reversal of any size keeps at least ``1 - s`` of its amplitude.
+
+    Args:
+        force_n: forces (T, ...) in N.
+        full_scale_n: the film's full scale (``FULL_SCALE_N`` when 0).
+    """
+    fs = full_scale_n or FULL_SCALE_N
+    thresholds = 0.5 * fs * 2.0 ** -np.arange(HYSTERESIS_N_PLAYS - 1, -1, -1)
+    x = np.asarray(force_n, dtype=float)
+    plays = play_operator(np.repeat(x[..., None], HYSTERESIS_N_PLAYS, axis=-1), thresholds).mean(
+        axis=-1
+    )
+    return (1.0 - HYSTERESIS_SHARE) * x + HYSTERESIS_SHARE * plays
 
 
 def creep(force_n: np.ndarray, t_s: np.ndarray) -> np.ndarray:
@@ -125,7 +156,7 @@ class FsrArray:
             temperature_rise_c: sensor temperature above room (C), (T,).
             rng: noise source; None gives the noise-free read-out.
         """
-        f = creep(play_operator(force_n, 0.5 * HYSTERESIS_FS * FULL_SCALE_N), t_s)
+        f = creep(hysteresis(force_n), t_s)
         gain = (
             self.part_gain[None, :]
             * (1.0 + TEMP_COEFF_PER_C * np.asarray(temperature_rise_c))[:, None]

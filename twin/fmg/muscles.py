@@ -17,12 +17,15 @@ active-set iteration (solve, clamp the muscles that left the box, re-solve with 
 
 MyoArm has no trapezius. Two proxy muscles (upper and middle trapezius) get straight-line
 paths between fixed anatomical points on the torso and the clavicle/scapula (their lengths
-follow the girdle kinematics) and an activation from a load-sharing rule: they carry a
-fraction of the shoulder-elevation torque through the scapula (see docs/fmg-model.md).
+follow the girdle kinematics). Their activations meet a share of the girdle's own torque
+demand: the generalised force the sternoclavicular and acromioclavicular joints still need
+after MyoArm's muscles (what holds the girdle on its rhythm), with their moment arms on
+those joints from the geometry (see docs/fmg-model.md).
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import mujoco
@@ -41,25 +44,105 @@ TORQUE_WEIGHT = 100.0
 ACTIVE_SET_ITERATIONS = 5
 
 #: Proxy muscles MyoArm lacks: name -> (origin body, origin point in MyoArm's world at qpos0,
-#: insertion body, insertion point at qpos0, max isometric force N, share of the elevation
-#: torque, moment arm about the scapular rotation axis m). Points from the MyoArm bone meshes:
-#: UT from the C7 spinous process to the lateral third of the clavicle; MT from the T1-T3
-#: spinous processes to the medial scapular spine.
+#: insertion body, insertion point at qpos0, max isometric force N). Points from the MyoArm
+#: bone meshes: UT from the C7 spinous process to the lateral third of the clavicle; MT from
+#: the T1-T3 spinous processes to the medial scapular spine. F0 from PCSA x specific tension
+#: (upper trapezius ~ 11 cm^2, middle ~ 10 cm^2 at 0.35 MPa; cf. the trapezius of Garner &
+#: Pandy 2001, Comput Methods Biomech Biomed Eng 4:93).
 PROXY_MUSCLES: dict[
-    str,
-    tuple[str, tuple[float, float, float], str, tuple[float, float, float], float, float, float],
+    str, tuple[str, tuple[float, float, float], str, tuple[float, float, float], float]
 ] = {
-    "TRAPupper": (
-        "torso",
-        (0.0, 0.135, 1.575),
-        "clavicle_r",
-        (-0.125, 0.095, 1.515),
-        400.0,
-        0.5,
-        0.04,
-    ),
-    "TRAPmid": ("torso", (0.0, 0.185, 1.465), "scapula_r", (-0.085, 0.19, 1.495), 350.0, 0.3, 0.05),
+    "TRAPupper": ("torso", (0.0, 0.135, 1.575), "clavicle_r", (-0.125, 0.095, 1.515), 400.0),
+    "TRAPmid": ("torso", (0.0, 0.185, 1.465), "scapula_r", (-0.085, 0.19, 1.495), 350.0),
 }
+#: The girdle joints whose torque demand the scapulothoracic muscles meet (the real joints,
+#: not MyoArm's "unrotated" phantoms).
+GIRDLE_JOINTS = (
+    "sternoclavicular_r2_r",
+    "sternoclavicular_r3_r",
+    "acromioclavicular_r1_r",
+    "acromioclavicular_r2_r",
+    "acromioclavicular_r3_r",
+)
+#: Share of the girdle's torque demand the two trapezius proxies are asked to meet: the rest
+#: is carried by the scapulothoracic muscles MyoArm lacks and the harness does not press on
+#: (serratus anterior, levator scapulae, rhomboids, lower trapezius); the upward-rotation
+#: force couple is shared about equally by the trapezius and the serratus (Inman et al. 1944,
+#: J Bone Joint Surg 26:1; Bagg & Forrest 1986, Am J Phys Med 65:111).
+TRAPEZIUS_DEMAND_SHARE = 0.5
+
+
+#: Poses sampled for the muscle length ranges: a fixed (unscrambled) Sobol sequence over the
+#: arm joints' ranges, couplings applied; deterministic, no seed needed.
+LENGTH_RANGE_SAMPLES = 1024
+#: Muscles whose length the arm joints change less than this (m) keep myo-sim's range.
+MIN_EXCURSION_M = 0.005
+
+
+_LENGTH_RANGE_CACHE: dict[str, np.ndarray] = {}
+
+
+def _geometry_key(m: mujoco.MjModel, n: int) -> str:
+    """Digest of what a muscle's length depends on (bodies, sites, wraps, joints, couplings)."""
+    h = hashlib.sha256(str(n).encode())
+    for a in (
+        m.body_pos,
+        m.body_quat,
+        m.site_pos,
+        m.geom_size,
+        m.geom_pos,
+        m.geom_quat,
+        m.jnt_range,
+        m.jnt_pos,
+        m.jnt_axis,
+        m.eq_data,
+        m.wrap_prm,
+        m.actuator_lengthrange,
+    ):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def reachable_length_range(body: MyoArmBody, n: int = LENGTH_RANGE_SAMPLES) -> np.ndarray:
+    """Muscle-tendon length range (nu, 2) over the arm's in-range poses, with MuJoCo.
+
+    MuJoCo defines an actuator's ``lengthrange`` as the range of its length over the joint
+    ranges; the normalised fibre length maps it onto ``[range0, range1]``. myo-sim's compiled
+    range for LAT1 (0.377-0.454 m) misses the length its path actually takes (0.25-0.35 m),
+    which puts its fibre length below zero. This recomputes the range kinematically
+    (``mj_kinematics`` + ``mj_tendon`` + ``mj_transmission``, the girdle coupled, the finger
+    joints at qpos0 as everywhere in the twin) for every muscle whose length the arm joints
+    change by more than ``MIN_EXCURSION_M``; the intrinsic hand muscles (constant length
+    here) keep myo-sim's range.
+
+    Args:
+        body: the MyoArm.
+        n: number of sampled poses (plus the reference pose).
+    """
+    from scipy.stats import qmc
+
+    m, d = body.model, body.data
+    key = _geometry_key(m, n)
+    if key in _LENGTH_RANGE_CACHE:
+        return _LENGTH_RANGE_CACHE[key].copy()
+    lo, hi = body.arm_range_rad[:, 0], body.arm_range_rad[:, 1]
+    u = qmc.Sobol(d=len(lo), scramble=False).random(n)
+    q = np.vstack([m.qpos0[body.arm_qpos_adr], lo + u * (hi - lo)])
+    qpos = body.full_qpos(q)
+    length = np.empty((len(q), m.nu))
+    for k in range(len(q)):
+        d.qpos[:] = qpos[k]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_tendon(m, d)
+        mujoco.mj_transmission(m, d)
+        length[k] = d.actuator_length
+    out = m.actuator_lengthrange.copy()
+    lo_l, hi_l = length.min(axis=0), length.max(axis=0)
+    moves = hi_l - lo_l > MIN_EXCURSION_M
+    out[moves, 0] = lo_l[moves]
+    out[moves, 1] = hi_l[moves]
+    _LENGTH_RANGE_CACHE[key] = out.copy()
+    return out
 
 
 def _gain_length(L: np.ndarray, lmin: np.ndarray, lmax: np.ndarray) -> np.ndarray:
@@ -190,6 +273,9 @@ class MuscleModel:
         self.body = body
         self.model = m
         self.names = (*(m.actuator(i).name for i in range(m.nu)), *PROXY_MUSCLES)
+        #: Length ranges the fibre lengths are normalised with (recomputed, see
+        #: :func:`reachable_length_range`).
+        self.length_range = reachable_length_range(body)
         self.n_myo = m.nu
         self.n_muscles = len(self.names)
         self.max_force_n = np.concatenate(
@@ -202,7 +288,6 @@ class MuscleModel:
                 for j in ARM_JOINTS
             ]
         )
-        self.elev_row = ARM_JOINTS.index("shoulder_elv_r")
         ref = body.state(body.rest_motion())
         R0 = ref.moment[0] @ ref.coupling_jac[0][:, self.arm_cols]
         # Muscles that cross a shoulder, elbow or forearm joint take part in co-contraction.
@@ -221,6 +306,17 @@ class MuscleModel:
             ]
         )
         self.proxy_rest_length = self.proxy_lengths(ref)[0]
+        #: Girdle joints (ids, dof addresses) and, per proxy, which of them move its insertion.
+        self.girdle_jnt = np.array([m.joint(j).id for j in GIRDLE_JOINTS])
+        self.girdle_dof = m.jnt_dofadr[self.girdle_jnt]
+        self.proxy_moves = np.zeros((len(PROXY_MUSCLES), len(GIRDLE_JOINTS)))
+        for k, (_, ins) in enumerate(self.proxy_bodies):
+            chain = set()
+            b = int(ins)
+            while b > 0:
+                chain.add(b)
+                b = int(m.body_parentid[b])
+            self.proxy_moves[k] = [m.jnt_bodyid[j] in chain for j in self.girdle_jnt]
 
     def proxy_points(self, state: BodyState) -> np.ndarray:
         """World points (T, n_proxy, 2, 3) of the proxies' origins and insertions."""
@@ -232,6 +328,32 @@ class MuscleModel:
                 pts.append(state.xpos[:, b] + state.xmat[:, b] @ self.proxy_local[k, e])
             out.append(np.stack(pts, axis=1))
         return np.stack(out, axis=1)
+
+    def proxy_moment_arms(self, state: BodyState) -> np.ndarray:
+        """d length / d q of each proxy on the girdle joints (T, n_proxy, n_girdle), m/rad.
+
+        For a hinge with world axis e at anchor c moving the insertion p: ``u . (e x (p - c))``
+        with u the unit vector from origin to insertion (the origin is on the torso).
+        """
+        p = self.proxy_points(state)
+        u = p[:, :, 1] - p[:, :, 0]
+        u /= np.linalg.norm(u, axis=-1, keepdims=True)
+        e = state.xaxis[:, self.girdle_jnt]  # (T, G, 3)
+        c = state.xanchor[:, self.girdle_jnt]
+        lever = p[:, :, None, 1] - c[:, None]  # (T, K, G, 3)
+        dl = np.einsum("tki,tkgi->tkg", u, np.cross(e[:, None], lever))
+        return dl * self.proxy_moves[None]
+
+    def girdle_demand_nm(self, state: BodyState, force_n: np.ndarray) -> np.ndarray:
+        """Generalised force the girdle joints still need after MyoArm's muscles (T, n_girdle).
+
+        The coupled girdle is held on its rhythm by MyoArm's joint equalities; in the body
+        that is the scapulothoracic muscles' work. With MuJoCo's sign (a tendon's force F
+        adds ``-moment^T F`` to the generalised forces) the demand is
+        ``qfrc_required[g] + (moment^T F)[g]``.
+        """
+        g = self.girdle_dof
+        return state.qfrc_required[:, g] + np.einsum("tjg,tj->tg", state.moment[:, :, g], force_n)
 
     def proxy_lengths(self, state: BodyState) -> np.ndarray:
         """Straight-line lengths (T, n_proxy) of the proxy muscles (m)."""
@@ -246,7 +368,7 @@ class MuscleModel:
             state.actuator_velocity,
             m.actuator_gainprm,
             m.actuator_biasprm,
-            m.actuator_lengthrange,
+            self.length_range,
         )
         # R_ind[t] = C^T R^T : moments of each muscle's tension on the independent coordinates.
         C_T = state.coupling_jac[:, :, self.arm_cols].transpose(0, 2, 1)
@@ -258,19 +380,15 @@ class MuscleModel:
         residual = np.linalg.norm((A @ a[..., None])[..., 0] - b, axis=1)
         force = a * gain + passive
 
-        # Trapezius proxies: load sharing of the elevation torque through the scapula.
-        tau_elev = b[:, self.elev_row]
-        share = np.array([p[5] for p in PROXY_MUSCLES.values()])
-        arm = np.array([p[6] for p in PROXY_MUSCLES.values()])
+        # Trapezius proxies: their share of the girdle's own torque demand, met with the
+        # same bounded least-effort solve (their moments on the girdle joints from geometry).
         f0 = self.max_force_n[self.n_myo :]
-        # Holding the arm up against gravity needs a positive shoulder_elv_r torque.
-        a_proxy = np.clip(
-            TONE
-            + state.co_contraction[:, None] * CO_CONTRACTION_LEVEL
-            + np.maximum(tau_elev, 0.0)[:, None] * share / (arm * f0),
-            0.0,
-            1.0,
+        demand = self.girdle_demand_nm(state, force)
+        A_p = -self.proxy_moment_arms(state).transpose(0, 2, 1) * f0[None, None, :]
+        a0_p = np.broadcast_to(
+            (TONE + state.co_contraction * CO_CONTRACTION_LEVEL)[:, None], (len(force), len(f0))
         )
+        a_proxy = solve_activations(A_p, TRAPEZIUS_DEMAND_SHARE * demand, np.array(a0_p))
         l_proxy = self.proxy_lengths(state) / self.proxy_rest_length
         return MuscleState(
             names=self.names,

@@ -14,6 +14,7 @@ import numpy as np
 
 from twin.body.motion import REST_POSE_RAD, ArmMotion
 from twin.fmg.device import SimulatedFsrDevice
+from twin.fmg.donning import DONNING_SPEC, spec_dict, spec_digest
 from twin.fmg.layout import N_FSR
 from twin.fmg.plots import recording_figure
 from twin.io import atomic_write_bytes, atomic_write_json
@@ -113,7 +114,12 @@ def write_report(
         "median_pose_range_counts": float(np.median(sens["pose_range_counts"])),
         "median_donning_sd_counts": float(np.median(sens["donning_sd_counts"])),
     }
-    result = {"summary": summary, "channels": channels}
+    result = {
+        "summary": summary,
+        "channels": channels,
+        "donning_spec_digest": spec_digest(),
+        "donning_spec": spec_dict(),
+    }
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out / "report.json", result)
     lines = [
@@ -133,9 +139,27 @@ def write_report(
             for r in channels
         ),
         "",
+        "## Donning spec",
+        "",
+        "```",
+        donning_spec_text(),
+        "```",
+        "",
     ]
     atomic_write_bytes(out / "report.md", "\n".join(lines).encode())
     recording_figure(
         rec.frames.t_s, rec.frames.counts, out / "counts.png", title="mixed motion: counts"
     )
     return result
+
+
+def donning_spec_text() -> str:
+    """The donning spec as text: name, distribution, physical range, unit, scope, source."""
+    lines = [f"donning spec {spec_digest()} (draws truncated to the physical range):"]
+    for v in DONNING_SPEC:
+        scope = "per button" if v.per_button else "per session"
+        lines.append(
+            f"  {v.name}: {v.dist}({v.loc:g}, {v.scale:g}) in [{v.low:g}, {v.high:g}] {v.unit}, "
+            f"{scope}; {v.source}"
+        )
+    return "\n".join(lines)

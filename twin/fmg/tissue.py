@@ -42,6 +42,10 @@ A_SAT = 0.3  # thickening saturates above ~30 % MVC (Hodges et al. 2003)
 SPECIFIC_TENSION_PA = 0.35e6  # PCSA = F0 / sigma
 THICKNESS_PER_SQRT_PCSA = 0.3  # flat muscle, width ~ 11 x thickness
 THICKNESS_RANGE_M = (0.005, 0.035)
+#: Fibre lengths (over optimal) where the constant-volume thickening is evaluated: muscles
+#: operate within about 0.5-1.6 L0 in vivo (Burkholder & Lieber 2001, J Exp Biol 204:1529);
+#: the few model poses beyond (joint-range corners) take the band's edge.
+FIBRE_LENGTH_BAND = (0.5, 1.6)
 P_MVC_PA = 30e3  # intramuscular pressure at maximal force (~225 mmHg)
 ETA = 0.3  # share of intramuscular pressure reaching the skin under a button
 A_BUTTON_M2 = np.pi * (0.00953 / 2) ** 2  # A301 sensing area, 9.53 mm diameter
@@ -56,6 +60,19 @@ K_HOLDER_N_PER_M = {"harness_back": 100.0, "shoulder_strap": 150.0, "arm_band": 
 #: Skin follows a girdle bone fully within BETA_NEAR_M of its surface, not at all beyond BETA_FAR_M.
 BETA_NEAR_M, BETA_FAR_M = 0.03, 0.06
 GIRDLE_BODIES = ("scapula_r", "clavicle_r")
+#: Bones that block pressure between a muscle and a button (thorax with ribs and spine,
+#: the girdle, the humerus): a muscle behind a bony plate (subscapularis on the rib side of
+#: the scapula, a tendon inside the humeral groove) does not press the skin.
+OCCLUDING_BODIES = ("torso", "scapula_r", "clavicle_r", "humerus_r")
+#: A line of sight is cut this far (m) short of the muscle path: path sites sit on the bone
+#: their muscle attaches to, which must not occlude its own muscle.
+OCCLUSION_END_MARGIN_M = 0.004
+#: Path segments (counted from the origin) that are tendon, not belly: they do not bulge or
+#: press. The biceps long head runs as a tendon from the supraglenoid tubercle over the
+#: humeral head and down the intertubercular groove (about 9 cm; Gray's Anatomy, 41st ed.).
+TENDON_SEGMENTS = {"BIClong": 3}
+#: Muscles whose names differ only by a trailing compartment number are one muscle
+#: (DELT1-3, PECM1-3, LAT1-3): one sheet under a button, not separate layers that add up.
 
 
 @dataclass
@@ -89,7 +106,9 @@ def muscle_paths(muscles: MuscleModel) -> MusclePaths:
     body: list[int] = []
     local: list[np.ndarray] = []
     muscle: list[int] = []
-    seg_a, seg_b, seg_m = [], [], []
+    seg_a: list[int] = []
+    seg_b: list[int] = []
+    seg_m: list[int] = []
     for j in range(m.nu):
         t = m.actuator_trnid[j, 0]
         first = len(body)
@@ -99,7 +118,8 @@ def muscle_paths(muscles: MuscleModel) -> MusclePaths:
                 body.append(m.site_bodyid[s])
                 local.append(m.site_pos[s])
                 muscle.append(j)
-        for p in range(first, len(body) - 1):
+        skip = TENDON_SEGMENTS.get(muscles.names[j], 0)
+        for p in range(first + skip, len(body) - 1):
             seg_a.append(p)
             seg_b.append(p + 1)
             seg_m.append(j)
@@ -153,6 +173,56 @@ def _world_xyz(state: BodyState, bodies: np.ndarray, local: np.ndarray) -> list[
     ]
 
 
+def compartment_base(name: str) -> str:
+    """A muscle's name without its compartment number (``LAT2`` -> ``LAT``)."""
+    return name.rstrip("0123456789") or name
+
+
+def bone_triangles(model: mujoco.MjModel, data: mujoco.MjData, bodies: tuple[str, ...]):
+    """World triangles (F, 3, 3) of the mesh geoms of ``bodies`` at the current pose."""
+    ids = {model.body(b).id for b in bodies}
+    out = []
+    for g in range(model.ngeom):
+        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or model.geom_bodyid[g] not in ids:
+            continue
+        mid = model.geom_dataid[g]
+        v = model.mesh_vert[
+            model.mesh_vertadr[mid] : model.mesh_vertadr[mid] + model.mesh_vertnum[mid]
+        ]
+        f = model.mesh_face[
+            model.mesh_faceadr[mid] : model.mesh_faceadr[mid] + model.mesh_facenum[mid]
+        ]
+        w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
+        out.append(w[f])
+    return np.concatenate(out)
+
+
+def segments_cross_bone(a: np.ndarray, b: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Whether each segment a-b (S, 3) crosses any triangle (Moeller-Trumbore), (S,) bool."""
+    lo = np.minimum(a, b).min(axis=0) - 1e-3
+    hi = np.maximum(a, b).max(axis=0) + 1e-3
+    keep = ((tri.max(axis=1) >= lo) & (tri.min(axis=1) <= hi)).all(axis=1)
+    tri = tri[keep]
+    hit = np.zeros(len(a), dtype=bool)
+    if not len(tri):
+        return hit
+    v0, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    for s0 in range(0, len(a), 64):
+        o, d = a[s0 : s0 + 64, None, :], (b - a)[s0 : s0 + 64, None, :]
+        p = np.cross(d, e2[None])
+        det = (e1[None] * p).sum(-1)
+        ok = np.abs(det) > 1e-12
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        tv = o - v0[None]
+        u = (tv * p).sum(-1) * inv
+        q = np.cross(tv, e1[None])
+        v = (d * q).sum(-1) * inv
+        t = (e2[None] * q).sum(-1) * inv
+        inside = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0) & (t < 1)
+        hit[s0 : s0 + 64] = inside.any(axis=1)
+    return hit
+
+
 def muscle_thickness_m(max_force_n: np.ndarray) -> np.ndarray:
     """Resting thickness of each muscle from its PCSA (F0 / specific tension)."""
     pcsa = max_force_n / SPECIFIC_TENSION_PA
@@ -164,7 +234,9 @@ def thickness_m(
 ) -> np.ndarray:
     """Muscle thickness (m) with fibre shortening and contraction, (T, n_muscles)."""
     g = (1.0 - np.exp(-activation / A_SAT)) / (1.0 - np.exp(-1.0 / A_SAT))
-    return h0 * (l_ref / fibre_length_norm) ** NU * (1.0 + ALPHA * g)
+    lo, hi = FIBRE_LENGTH_BAND
+    ratio = np.clip(l_ref, lo, hi) / np.clip(fibre_length_norm, lo, hi)
+    return h0 * ratio**NU * (1.0 + ALPHA * g)
 
 
 class TissueModel:
@@ -229,6 +301,21 @@ class TissueModel:
             b_ref[:, None, :], pts[self.paths.seg_a][None], pts[self.paths.seg_b][None]
         )  # (N, S)
         pair_i, pair_s = np.nonzero(d < CANDIDATE_RADIUS_M)
+        # Bone occlusion: the line from the button to the nearest point of the segment
+        # (stopped short of the path, whose sites lie on their own bone) must not cross bone.
+        a, b = pts[self.paths.seg_a[pair_s]], pts[self.paths.seg_b[pair_s]]
+        ab = b - a
+        u = np.clip(
+            ((b_ref[pair_i] - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0.0, 1.0
+        )
+        near = a + u[:, None] * ab
+        sight = near - b_ref[pair_i]
+        dist = np.linalg.norm(sight, axis=1, keepdims=True)
+        end = b_ref[pair_i] + sight * np.clip(
+            1.0 - OCCLUSION_END_MARGIN_M / np.maximum(dist, 1e-9), 0.0, 1.0
+        )
+        blocked = segments_cross_bone(b_ref[pair_i], end, bone_triangles(m, data, OCCLUDING_BODIES))
+        pair_i, pair_s = pair_i[~blocked], pair_s[~blocked]
         seg_muscle = self.paths.seg_muscle[pair_s]
         key = pair_i * (muscles.n_muscles + 1) + seg_muscle
         order = np.lexsort((pair_s, key))
@@ -248,8 +335,26 @@ class TissueModel:
         self.group_pairs = np.full((sizes.max(), len(group_start)), len(key))
         for g, (s0, size) in enumerate(zip(group_start, sizes, strict=True)):
             self.group_pairs[:size, g] = np.arange(s0, s0 + size)
-        self.scatter = np.zeros((len(group_start), n))
-        self.scatter[np.arange(len(group_start)), self.group_sensor] = 1.0
+        # Compartments of one muscle under one button: (button, muscle) groups -> one unit,
+        # as columns of a padded table (pad -> a zero column appended to the weights).
+        base = {nm: compartment_base(nm) for nm in muscles.names}
+        unit_key: dict[tuple[int, str], int] = {}
+        members: list[list[int]] = []
+        for g, (i, j) in enumerate(zip(self.group_sensor, self.group_muscle, strict=True)):
+            k = unit_key.setdefault((int(i), base[muscles.names[j]]), len(members))
+            if k == len(members):
+                members.append([])
+            members[k].append(g)
+        n_g = len(group_start)
+        self.unit_groups = np.full((max(len(mm) for mm in members), len(members)), n_g)
+        for k, mm in enumerate(members):
+            self.unit_groups[: len(mm), k] = mm
+        self.unit_sensor = np.array([self.group_sensor[mm[0]] for mm in members])
+        self.unit_member = np.zeros((n_g, len(members)))
+        for k, mm in enumerate(members):
+            self.unit_member[mm, k] = 1.0
+        self.scatter = np.zeros((len(members), n))
+        self.scatter[np.arange(len(members)), self.unit_sensor] = 1.0
 
     def _buttons(self, state: BodyState) -> tuple[np.ndarray, np.ndarray]:
         """Button centres and inward normals in the world, (T, N, 3) each."""
@@ -290,18 +395,34 @@ class TissueModel:
             skin[..., 0] * nrm[..., 0] + skin[..., 1] * nrm[..., 1] + skin[..., 2] * nrm[..., 2]
         )
 
+    def unit_weights(self, w: np.ndarray) -> np.ndarray:
+        """Weight (T, U) of each (button, muscle) unit: the max over its compartments."""
+        wp = np.concatenate([w, np.zeros((len(w), 1))], axis=1)
+        out = wp[:, self.unit_groups[0]]
+        for row in self.unit_groups[1:]:
+            np.maximum(out, wp[:, row], out=out)
+        return out
+
     def forces_n(self, state: BodyState, muscles: MuscleState) -> np.ndarray:
         """Force on every button (N), (T, N_FSR)."""
         w = self.weights(state)
         j = self.group_muscle
+        unit_w = self.unit_weights(w)
+        w_sum = np.maximum(w @ self.unit_member, 1e-12)
+
+        def under_button(x: np.ndarray) -> np.ndarray:
+            """Per button: sum over units of unit weight x the compartments' weighted mean."""
+            return (unit_w * ((w * x) @ self.unit_member) / w_sum) @ self.scatter
+
         h = thickness_m(self.h0, muscles.fibre_length_norm, self.l_ref, muscles.activation)
-        bulge = (w * (h - self.h_rest)[:, j]) @ self.scatter
+        bulge = under_button((h - self.h_rest)[:, j])
         # Weighted mean activation under the button; far-away muscles count only by weight.
-        w_sum = np.maximum(w @ self.scatter, 1.0)
-        act = (w * muscles.activation[:, j]) @ self.scatter / w_sum
+        act = under_button(muscles.activation[:, j]) / np.maximum(unit_w @ self.scatter, 1.0)
         k_t = K_TISSUE_N_PER_M * (1.0 + KAPPA * act)
         k_s = k_t * self.k_holder / (k_t + self.k_holder)
-        pressure = (w * (P_MVC_PA * muscles.force_n / muscles.max_force_n)[:, j]) @ self.scatter
+        pressure = under_button((P_MVC_PA * muscles.force_n / muscles.max_force_n)[:, j])
         preload = self.donning.preload_at(state.t_s)
-        spring = np.maximum(preload + k_s * (bulge + self.skin_compression_m(state)), 0.0)
+        # A button seated deeper presses the skin in by its seat depth (donning).
+        indent = bulge + self.skin_compression_m(state) + self.donning.seat_depth_m
+        spring = np.maximum(preload + k_s * indent, 0.0)
         return spring + ETA * A_BUTTON_M2 * pressure

@@ -1,0 +1,143 @@
+"""How much of the arm pose the simulated FMG carries across donnings: issue 14's ridge probe.
+
+Eight sessions as ``twin fmg simulate --motion synthetic:mixed --seconds 60 --session k
+--seed S`` makes them (the same motion seed, ``seeds.derive(S, "motion", k)``): 6 train
+sessions, 2 new ones to test. Features per 128-sample window (stride 32 train, 8 test): each
+channel's mean, mean of the last 16 samples and sd. A standardised ridge regression (lambda
+by leave-one-session-out on the 6) predicts
+
+- the wrist relative to the shoulder (R^2 over the 3 coordinates together);
+- each arm DoF: plane of elevation (only windows whose last sample is above 45 degrees of
+  elevation, where the plane is defined), elevation, humeral rotation, elbow flexion.
+
+Run twice on the same eight motions: with the shipped re-donning (session k donned as
+``twin fmg simulate --session k`` does) and with one fixed donning (session 0's fit for
+every session; the noise stream still per session). Prints JSON.
+
+    taskset -c 0 python benchmarks/fmg_probe.py [--seed 0] [--seconds 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+
+import numpy as np
+
+from twin import seeds
+from twin.fmg.device import SimulatedFsrDevice
+from twin.fmg.labels import arm_labels
+from twin.mocap.synthetic import RATE_HZ, generate_session
+
+WINDOW = 128
+LAST = 16
+LAMBDAS = (0.1, 1.0, 10.0, 100.0, 1000.0, 10000.0)
+N_TRAIN, N_TEST = 6, 2
+PLANE_MIN_ELEVATION_RAD = np.radians(45.0)
+#: ARM_JOINTS columns of the DoFs probed.
+DOFS = {"plane": 0, "elevation": 1, "rotation": 2, "elbow_flexion": 3}
+
+
+def window_features(counts: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per channel: window mean, mean of the last 16, sd; windows end at the returned indices."""
+    idx = np.arange(WINDOW - 1, len(counts), step)
+    c = counts.astype(float)
+    cs = np.vstack([np.zeros(c.shape[1]), np.cumsum(c, axis=0)])
+    cs2 = np.vstack([np.zeros(c.shape[1]), np.cumsum(c * c, axis=0)])
+    mean = (cs[idx + 1] - cs[idx + 1 - WINDOW]) / WINDOW
+    last = (cs[idx + 1] - cs[idx + 1 - LAST]) / LAST
+    sq = (cs2[idx + 1] - cs2[idx + 1 - WINDOW]) / WINDOW
+    sd = np.sqrt(np.maximum(sq - mean * mean, 0.0))
+    return np.hstack([mean, last, sd]), idx
+
+
+def ridge_fit(x: np.ndarray, y: np.ndarray, lam: float):
+    mu, sd, ym = x.mean(0), x.std(0) + 1e-9, y.mean(0)
+    a = (x - mu) / sd
+    w = np.linalg.solve(a.T @ a + lam * np.eye(a.shape[1]), a.T @ (y - ym))
+    return lambda z: (z - mu) / sd @ w + ym
+
+
+def r2(pred: np.ndarray, y: np.ndarray) -> float:
+    y = y.reshape(len(y), -1)
+    pred = pred.reshape(len(pred), -1)
+    return float(1.0 - ((pred - y) ** 2).sum() / ((y - y.mean(0)) ** 2).sum())
+
+
+def probe(sessions: list[dict], target: str, select=None) -> float:
+    """Held-out R^2 of a ridge probe for ``target`` (lambda by leave-one-session-out)."""
+
+    def data(ks, step):
+        xs, ys = [], []
+        for k in ks:
+            x, idx = window_features(sessions[k]["counts"], step)
+            y = sessions[k][target][idx]
+            keep = np.ones(len(idx), bool) if select is None else select(sessions[k], idx)
+            xs.append(x[keep])
+            ys.append(y[keep].reshape(keep.sum(), -1))
+        return xs, ys
+
+    xs, ys = data(range(N_TRAIN), 32)
+    cv = {}
+    for lam in LAMBDAS:
+        scores = []
+        for v in range(N_TRAIN):
+            tr = [i for i in range(N_TRAIN) if i != v]
+            f = ridge_fit(np.vstack([xs[i] for i in tr]), np.vstack([ys[i] for i in tr]), lam)
+            scores.append(r2(f(xs[v]), ys[v]))
+        cv[lam] = float(np.mean(scores))
+    lam = max(cv, key=cv.get)
+    f = ridge_fit(np.vstack(xs), np.vstack(ys), lam)
+    xt, yt = data(range(N_TRAIN, N_TRAIN + N_TEST), 8)
+    return r2(f(np.vstack(xt)), np.vstack(yt))
+
+
+def simulate(device: SimulatedFsrDevice, seed: int, seconds: float, fixed: bool) -> list[dict]:
+    """The eight sessions of `twin fmg simulate` (shipped donning, or session 0's for all)."""
+    out = []
+    fixed_donning = device.don(seed, 0)
+    for k in range(N_TRAIN + N_TEST):
+        motion = generate_session(
+            "mixed", round(seconds * RATE_HZ), seeds.derive(seed, "motion", k), device.kinematics
+        )
+        donning = dataclasses.replace(fixed_donning, session=k) if fixed else device.don(seed, k)
+        frames, _ = device.counts(motion, donning, seed)
+        labels = arm_labels(motion, device.kinematics)
+        out.append({"counts": frames.counts, "q": motion.arm_q_rad, **labels})
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seconds", type=float, default=60.0)
+    args = parser.parse_args()
+    device = SimulatedFsrDevice()
+    result: dict = {"seed": args.seed, "seconds": args.seconds, "train": N_TRAIN, "test": N_TEST}
+    t0 = time.perf_counter()
+    for name, fixed in (("shipped_donning", False), ("fixed_donning", True)):
+        sessions = simulate(device, args.seed, args.seconds, fixed)
+        for s in sessions:
+            for dof, col in DOFS.items():
+                s[dof] = s["q"][:, col]
+        above = lambda s, idx: s["q"][idx, 1] > PLANE_MIN_ELEVATION_RAD  # noqa: E731
+        result[name] = {
+            "wrist_r2": round(probe(sessions, "wrist_rel_shoulder_m"), 3),
+            "elbow_r2": round(probe(sessions, "elbow_rel_shoulder_m"), 3),
+            "plane_above_45_r2": round(probe(sessions, "plane", above), 3),
+            **{
+                f"{dof}_r2": round(probe(sessions, dof), 3)
+                for dof in ("elevation", "rotation", "elbow_flexion")
+            },
+            "channels_stuck_at_0_or_1023": int(
+                sum(((s["counts"] >= 1023) | (s["counts"] == 0)).all(0).sum() for s in sessions)
+            ),
+        }
+    result["seconds_taken"] = round(time.perf_counter() - t0, 1)
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
