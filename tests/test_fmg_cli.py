@@ -79,4 +79,64 @@ def test_report_writes_ranges_and_sensitivities(tmp_path):
     assert rep["summary"]["median_abs_co_contraction_delta_counts"] > 1
     assert rep["summary"]["median_donning_sd_counts"] > 1
     assert (tmp_path / "report.md").read_text().startswith("# FMG device report")
+    # The donning spec is printed and recorded.
+    assert "donning spec" in res.output and "button_seat_depth_m" in res.output
+    assert {v["name"] for v in rep["donning_spec"]} >= {"harness_tension", "band_rotation_rad"}
     assert (tmp_path / "counts.png").stat().st_size > 1000
+
+
+def _simulate(tmp_path, name, *extra):
+    out = tmp_path / name
+    res = runner.invoke(
+        app,
+        [
+            "fmg",
+            "simulate",
+            "--motion",
+            "synthetic:hold",
+            "--seconds",
+            "1",
+            "--session",
+            "4",
+            "--seed",
+            "2",
+            "--out",
+            str(out),
+            *extra,
+        ],
+    )
+    return res, out
+
+
+def test_simulate_replays_a_recorded_donning(tmp_path):
+    res, first = _simulate(tmp_path, "a.npz")
+    assert res.exit_code == 0, res.output
+    with np.load(first, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta_json"]))
+        counts = z["counts"].copy()
+    record = tmp_path / "donning.json"
+    record.write_text(json.dumps(meta["donning"]))
+    # Same session and seed with the donning replayed from its record: the same counts.
+    res, again = _simulate(tmp_path, "b.npz", "--donning", str(record))
+    assert res.exit_code == 0, res.output
+    with np.load(again, allow_pickle=False) as z:
+        np.testing.assert_array_equal(z["counts"], counts)
+        assert json.loads(str(z["meta_json"]))["donning_replayed_from"] == str(record)
+    # The meta of a run (holding a donning record) works as well.
+    run_meta = tmp_path / "meta.json"
+    run_meta.write_text(json.dumps(meta))
+    res, _ = _simulate(tmp_path, "c.npz", "--donning", str(run_meta))
+    assert res.exit_code == 0, res.output
+
+
+def test_a_bad_donning_record_is_a_one_line_error(tmp_path):
+    res, first = _simulate(tmp_path, "a.npz")
+    with np.load(first, allow_pickle=False) as z:
+        rec = json.loads(str(z["meta_json"]))["donning"]
+    rec["values"]["harness_tension"] = 3.0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(rec))
+    res, _ = _simulate(tmp_path, "b.npz", "--donning", str(bad))
+    # (twin.cli.main maps the InputFormatError to "error: ..." and exit code 2.)
+    assert res.exit_code != 0
+    assert "bad.json" in str(res.exception) and "harness_tension" in str(res.exception)
