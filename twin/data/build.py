@@ -7,7 +7,8 @@ device model plugs in without this module knowing it.
 
 Sessions are units of work on a backend (twin.backends: local processes or Ray): a worker
 generates one, the driver writes it. A build is resumable: a session file already there
-with this generator, seed and length is kept, not generated again.
+with this generator, seed, length and resume key (the generator's ``resume_key()``, e.g. the
+device model and donning spec ids; :func:`resume_key`) is kept, not generated again.
 """
 
 from __future__ import annotations
