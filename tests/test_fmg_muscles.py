@@ -137,7 +137,7 @@ def test_length_ranges_hold_every_muscle_in_a_physiological_band(model):
     # Every muscle inside its force-length curve's support, never below zero; those the arm
     # moves within their own normalised range (MuJoCo's definition of lengthrange), with a
     # margin for poses the sample that made the range missed.
-    assert (L > 0.0).all() and (L >= lmin).all() and (L <= lmax).all()
+    assert (L > 0.0).all() and (lmin <= L).all() and (lmax >= L).all()
     moves = np.ptp(length, axis=0) > 0.005
     assert moves.sum() > 40
     assert (L[:, moves] > rng0[moves] - 0.1).all() and (L[:, moves] < rng1[moves] + 0.1).all()

@@ -84,7 +84,7 @@ def test_no_nan_or_saturated_counts_over_random_in_range_poses(parts):
     # button force finite and in a physical range, no channel saturated by a model bug.
     from twin.fmg import fsr
 
-    body, muscles, layout, tissue = parts
+    body, muscles, _layout, tissue = parts
     rng = np.random.default_rng(2024)
     lo, hi = body.arm_range_rad.T
     n_total, chunk = 100_000, 2500

@@ -110,9 +110,7 @@ def simulate(
     device = SimulatedFsrDevice(profile=_profile(profile), device_seed=device_seed)
     fit = None
     if donning_values is not None:
-        fit = device.replay_donning(
-            donning_values, session=session, seed=seed, where=str(donning)
-        )
+        fit = device.replay_donning(donning_values, session=session, seed=seed, where=str(donning))
     arm_motion = (
         from_file
         if from_file is not None
