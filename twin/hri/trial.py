@@ -11,6 +11,7 @@ estimate pauses the robot, whatever the policy says.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -217,7 +218,7 @@ class TrialRunner:
         policy: Policy | None = None,
         description: str = "",
     ) -> TrialResult:
-        """Run one trial.
+        """Run one trial to its end.
 
         Args:
             config: the trial.
@@ -226,191 +227,264 @@ class TrialRunner:
             policy: a policy object; ``make_policy(config.policy)`` when None.
             description: what the motion is, for reports.
         """
-        t0 = time.perf_counter()
+        episode = self.start(config, motion, estimates, policy, description)
+        try:
+            while not episode.done:
+                episode.step()
+            return episode.finish()
+        finally:
+            episode.close()
+
+    def start(
+        self,
+        config: TrialConfig,
+        motion: ArmMotion | None = None,
+        estimates: EstimateStream | None = None,
+        policy: Policy | None = None,
+        description: str = "",
+    ) -> TrialEpisode:
+        """A trial at its first tick, to be stepped (:class:`TrialEpisode`); arguments as
+        :meth:`run`'s."""
+        return TrialEpisode(self, config, motion, estimates, policy, description)
+
+
+class TrialEpisode:
+    """One trial, stepped one control tick at a time: what :meth:`TrialRunner.run` drives
+    to the end, and what a learning environment (:mod:`twin.env`) steps with its actions.
+
+    Each :meth:`step` reads the sensor stream, lets the policy decide under the fail-safe,
+    applies the decision and advances the physics, and logs the tick; :meth:`finish`
+    computes the ground truth that does not steer the robot for all ticks at once and scores
+    the trial. The BLAS/torch libraries run on one thread from construction to
+    :meth:`close` (entered per estimate, the switch itself cost more than the estimator's
+    matmuls).
+
+    Args:
+        runner: the workstation, task and robot sweep the trial runs on.
+        config, motion, estimates, policy, description: as :meth:`TrialRunner.run`'s.
+    """
+
+    def __init__(
+        self,
+        runner: TrialRunner,
+        config: TrialConfig,
+        motion: ArmMotion | None = None,
+        estimates: EstimateStream | None = None,
+        policy: Policy | None = None,
+        description: str = "",
+    ) -> None:
+        self._t0 = time.perf_counter()
         if motion is None:
-            motion, description = self.motion_for(config)
+            motion, description = runner.motion_for(config)
         policy = policy if policy is not None else make_policy(config.policy)
         policy.reset()
         if policy.uses_estimate and estimates is None:
             raise ValueError(f"policy {policy.name!r} needs an estimate stream")
-        ws = self.ws
-        task = PickAndPlaceTask(ws, self.task.waypoints, q_waypoints=self.task.q_waypoints)
-        task.sdot = 0.0
-        task.pause()
-        sim = WorkstationSim(ws, task, motion)
-        n_preroll = round(PREROLL_S / CONTROL_DT_S)
-        max_ticks = n_preroll + round(MAX_TRIAL_S / CONTROL_DT_S)
-        sim.plan_ticks(max_ticks)
-        d = ws.data
+        self.runner = runner
+        self.config = config
+        self.description = description
+        self.policy = policy
+        self.estimates = estimates
+        ws = runner.ws
+        self.task = PickAndPlaceTask(ws, runner.task.waypoints, q_waypoints=runner.task.q_waypoints)
+        self.task.sdot = 0.0
+        self.task.pause()
+        self.sim = WorkstationSim(ws, self.task, motion)
+        self.n_preroll = round(PREROLL_S / CONTROL_DT_S)
+        self.max_ticks = self.n_preroll + round(MAX_TRIAL_S / CONTROL_DT_S)
+        self.sim.plan_ticks(self.max_ticks)
+        m = self.max_ticks
         # The per-tick log, preallocated; the ground truth that does not steer the robot
-        # (capsule clearances) is computed from it after the loop, for all ticks at once.
-        t_log = np.empty(max_ticks)
-        s_log = np.empty(max_ticks)
-        speed_log = np.empty(max_ticks)
-        sensor_log = np.empty(max_ticks, bool)
-        mesh_log = np.empty(max_ticks)
-        contacts_log = np.empty(max_ticks, np.int64)
-        arm_log = np.empty((max_ticks, 3, 3))  # shoulder, elbow, wrist after the tick
-        est_log = np.full((max_ticks, 2, 3), np.nan)
-        qpos_log = np.empty((max_ticks, ws.model.nq))
-        actions: list[str] = []
-        reasons: list[str] = []
-        fsr_rows: list[np.ndarray] = []
-        fsr_ticks: list[int] = []
-        body_ids = [ws.shoulder_body_id, ws.elbow_body_id, ws.wrist_body_id]
-        xpos = d.xpos
-        shoulder = self.nominal_shoulder_m
-        clock = time.perf_counter
-        t_stream = t_policy = t_control = t_physics = t_truth = 0.0
-        completion = None
-        n = 0
+        # (capsule clearances) is computed from it in finish(), for all ticks at once.
+        self._t_log = np.empty(m)
+        self._s_log = np.empty(m)
+        self._speed_log = np.empty(m)
+        self._sensor_log = np.empty(m, bool)
+        self._mesh_log = np.empty(m)
+        self._contacts_log = np.empty(m, np.int64)
+        self._arm_log = np.empty((m, 3, 3))  # shoulder, elbow, wrist after the tick
+        self._est_log = np.full((m, 2, 3), np.nan)
+        self._qpos_log = np.empty((m, ws.model.nq))
+        self._actions: list[str] = []
+        self._reasons: list[str] = []
+        self._fsr_rows: list[np.ndarray] = []
+        self._fsr_ticks: list[int] = []
+        self._body_ids = [ws.shoulder_body_id, ws.elbow_body_id, ws.wrist_body_id]
+        self._shoulder = runner.nominal_shoulder_m
+        self._stage = dict.fromkeys(("stream", "policy", "control", "physics", "truth"), 0.0)
+        self.completion_s: float | None = None
+        #: Ticks run so far.
+        self.n_ticks = 0
         # The arm after the previous tick (the state each decision sees).
-        arm_now = xpos[body_ids]
-        hand_speed = HandSpeed()
-        truth_region = np.zeros(2)  # the true pose has no uncertainty
-        # One BLAS/torch thread for the whole loop: entered per estimate, the switch itself
-        # (threadpoolctl) cost more than the estimator's matmuls.
-        with single_blas_thread():
-            for tick in range(max_ticks):
-                c0 = clock()
-                in_preroll = tick < n_preroll
-                est, sensor_ok, counts = (
-                    (None, True, None) if estimates is None else estimates.next()
-                )
-                c1 = clock()
-                if policy.uses_ground_truth:
-                    speed = hand_speed.update(sim.t_s, arm_now[2])
-                else:
-                    wrist = None if est is None else shoulder + est.wrist_rel_shoulder_m
-                    speed = hand_speed.update(sim.t_s, wrist)
-                if in_preroll:
-                    decision = _PREROLL_DECISION
-                else:
-                    true_arm = ArmPoints(arm_now[0], arm_now[1], arm_now[2])
-                    est_arm = None
-                    if est is not None:
-                        est_arm = ArmPoints(
-                            shoulder,
-                            shoulder + est.elbow_rel_shoulder_m,
-                            shoulder + est.wrist_rel_shoulder_m,
-                        )
-                    region = (
-                        truth_region if policy.uses_ground_truth else getattr(est, "region_m", None)
-                    )
-                    decision = self._decide(
-                        policy, sim, task, true_arm, est_arm, sensor_ok, estimates, region, speed
-                    )
-                c2 = clock()
-                apply_decision(task, decision)
-                sim.command()
-                c3 = clock()
-                sim.advance()
-                c4 = clock()
-                mesh_log[tick] = sim.clearance.minimum_distance_m(d)
-                contacts_log[tick] = sim.contact_count()
-                arm_now = xpos[body_ids]
-                arm_log[tick] = arm_now
-                qpos_log[tick] = d.qpos
-                t_log[tick] = sim.t_s
-                s_log[tick] = task.s
-                speed_log[tick] = task.sdot
-                sensor_log[tick] = sensor_ok
-                actions.append(decision.action.value)
-                reasons.append(decision.reason)
-                if est is not None:
-                    est_log[tick, 0] = shoulder + est.elbow_rel_shoulder_m
-                    est_log[tick, 1] = shoulder + est.wrist_rel_shoulder_m
-                if counts is not None:
-                    fsr_rows.append(counts)
-                    fsr_ticks.append(tick)
-                c5 = clock()
-                t_stream += c1 - c0
-                t_policy += c2 - c1
-                t_control += c3 - c2
-                t_physics += c4 - c3
-                t_truth += c5 - c4
-                n = tick + 1
-                if task.done:
-                    completion = sim.t_s - PREROLL_S
-                    break
+        self._arm_now = ws.data.xpos[self._body_ids]
+        self._hand_speed = HandSpeed()
+        self._truth_region = np.zeros(2)  # the true pose has no uncertainty
+        #: The latest tick's estimate (None: none yet), stream health and decision.
+        self.estimate: ArmEstimate | None = None
+        self.sensor_ok = True
+        self.decision: Decision = _PREROLL_DECISION
+        self._blas = contextlib.ExitStack()
+        self._blas.enter_context(single_blas_thread())
+
+    @property
+    def done(self) -> bool:
+        """The path is done or the trial's time is up."""
+        return self.task.done or self.n_ticks >= self.max_ticks
+
+    @property
+    def in_preroll(self) -> bool:
+        """The next tick is in the pre-roll (the robot waits while the window fills)."""
+        return self.n_ticks < self.n_preroll
+
+    def step(self) -> Decision:
+        """Run one control tick; the decision that was applied."""
+        if self.done:
+            raise RuntimeError(f"trial {self.config.trial_id} is over")
+        clock = time.perf_counter
+        sim, task, policy, shoulder = self.sim, self.task, self.policy, self._shoulder
+        tick = self.n_ticks
         c0 = clock()
-        arm = arm_log[:n]
+        est, sensor_ok, counts = (
+            (None, True, None) if self.estimates is None else self.estimates.next()
+        )
+        c1 = clock()
+        if policy.uses_ground_truth:
+            speed = self._hand_speed.update(sim.t_s, self._arm_now[2])
+        else:
+            wrist = None if est is None else shoulder + est.wrist_rel_shoulder_m
+            speed = self._hand_speed.update(sim.t_s, wrist)
+        if tick < self.n_preroll:
+            decision = _PREROLL_DECISION
+        else:
+            arm_now = self._arm_now
+            true_arm = ArmPoints(arm_now[0], arm_now[1], arm_now[2])
+            est_arm = None
+            if est is not None:
+                est_arm = ArmPoints(
+                    shoulder,
+                    shoulder + est.elbow_rel_shoulder_m,
+                    shoulder + est.wrist_rel_shoulder_m,
+                )
+            region = (
+                self._truth_region if policy.uses_ground_truth else getattr(est, "region_m", None)
+            )
+            arm = true_arm if policy.uses_ground_truth else est_arm
+            error = (
+                0.0
+                if policy.uses_ground_truth or self.estimates is None
+                else self.estimates.wrist_error_m
+            )
+            decision, _ = decide(
+                policy, self.runner.sweep, task, sim.t_s, arm, error, sensor_ok, True, region, speed
+            )
+        c2 = clock()
+        apply_decision(task, decision)
+        sim.command()
+        c3 = clock()
+        sim.advance()
+        c4 = clock()
+        d = self.runner.ws.data
+        self._mesh_log[tick] = sim.clearance.minimum_distance_m(d)
+        self._contacts_log[tick] = sim.contact_count()
+        self._arm_now = d.xpos[self._body_ids]
+        self._arm_log[tick] = self._arm_now
+        self._qpos_log[tick] = d.qpos
+        self._t_log[tick] = sim.t_s
+        self._s_log[tick] = task.s
+        self._speed_log[tick] = task.sdot
+        self._sensor_log[tick] = sensor_ok
+        self._actions.append(decision.action.value)
+        self._reasons.append(decision.reason)
+        if est is not None:
+            self._est_log[tick, 0] = shoulder + est.elbow_rel_shoulder_m
+            self._est_log[tick, 1] = shoulder + est.wrist_rel_shoulder_m
+        if counts is not None:
+            self._fsr_rows.append(counts)
+            self._fsr_ticks.append(tick)
+        c5 = clock()
+        stage = self._stage
+        stage["stream"] += c1 - c0
+        stage["policy"] += c2 - c1
+        stage["control"] += c3 - c2
+        stage["physics"] += c4 - c3
+        stage["truth"] += c5 - c4
+        self.n_ticks = tick + 1
+        self.estimate, self.sensor_ok, self.decision = est, sensor_ok, decision
+        if task.done:
+            self.completion_s = sim.t_s - PREROLL_S
+        return decision
+
+    def finish(self) -> TrialResult:
+        """The ground truth over all ticks run, the score and the log (the trial may have
+        been stopped early: it is scored over the ticks it ran)."""
+        clock = time.perf_counter
+        c0 = clock()
+        n = self.n_ticks
+        runner = self.runner
+        arm = self._arm_log[:n]
         segs = arm_capsules(arm[:, 0], arm[:, 1], arm[:, 2])
-        ahead = self.sweep.segments_ahead_many(s_log[:n], GT_HORIZON_S)
-        n_now = self.sweep.segments_m.shape[1]  # the first sample of "ahead" is now
+        ahead = runner.sweep.segments_ahead_many(self._s_log[:n], GT_HORIZON_S)
+        n_now = runner.sweep.segments_m.shape[1]  # the first sample of "ahead" is now
         dist = segment_distances(segs, ahead)
         dist -= ARM_RADII_M[:, None]
         dist -= ROBOT_RADIUS_M
         clearance_now = dist[..., :n_now].min(axis=(-2, -1))
         clearance_ahead = dist.min(axis=(-2, -1))
-        in_preroll_log = np.arange(n) < n_preroll
-        action_log = np.asarray(actions)
+        in_preroll_log = np.arange(n) < self.n_preroll
+        action_log = np.asarray(self._actions)
+        speed_log = self._speed_log[:n]
         log = TrialLog(
-            t_s=t_log[:n],
+            t_s=self._t_log[:n],
             in_preroll=in_preroll_log,
-            path_speed=speed_log[:n],
+            path_speed=speed_log,
             action=action_log,
-            reason=np.asarray(reasons),
-            sensor_ok=sensor_log[:n],
+            reason=np.asarray(self._reasons),
+            sensor_ok=self._sensor_log[:n],
             true_clearance_now_m=clearance_now,
             true_clearance_ahead_m=clearance_ahead,
-            mesh_distance_m=mesh_log[:n],
-            contacts=contacts_log[:n],
+            mesh_distance_m=self._mesh_log[:n],
+            contacts=self._contacts_log[:n],
             true_elbow_m=arm[:, 1],
             true_wrist_m=arm[:, 2],
-            est_elbow_m=est_log[:n, 0],
-            est_wrist_m=est_log[:n, 1],
-            fsr_counts=np.asarray(fsr_rows) if fsr_rows else np.empty((0, N_CHANNELS)),
-            fsr_tick=np.asarray(fsr_ticks, dtype=np.int64),
-            qpos=qpos_log[:n],
+            est_elbow_m=self._est_log[:n, 0],
+            est_wrist_m=self._est_log[:n, 1],
+            fsr_counts=np.asarray(self._fsr_rows) if self._fsr_rows else np.empty((0, N_CHANNELS)),
+            fsr_tick=np.asarray(self._fsr_ticks, dtype=np.int64),
+            qpos=self._qpos_log[:n],
         )
         live = ~in_preroll_log
         score = score_trial(
             CONTROL_DT_S,
             clearance_now[live],
             clearance_ahead[live],
-            speed_log[:n][live],
+            speed_log[live],
             action_log[live] == "pause",
-            contacts_log[:n][live],
-            mesh_log[:n][live],
+            self._contacts_log[:n][live],
+            self._mesh_log[:n][live],
         )
-        t_truth += clock() - c0
-        device_s = float(getattr(estimates, "device_s", 0.0))
+        stage = self._stage
+        truth_s = stage["truth"] + clock() - c0
+        device_s = float(getattr(self.estimates, "device_s", 0.0))
         stage_s = {
-            "physics": t_physics,
-            "control": t_control,
+            "physics": stage["physics"],
+            "control": stage["control"],
             "device": device_s,
-            "estimator": max(t_stream - device_s, 0.0),
-            "policy": t_policy,
-            "ground_truth": t_truth,
+            "estimator": max(stage["stream"] - device_s, 0.0),
+            "policy": stage["policy"],
+            "ground_truth": truth_s,
             "recording": 0.0,
         }
         return TrialResult(
-            config=config,
+            config=self.config,
             score=score,
-            description=description,
-            task_completed=completion is not None,
-            completion_time_s=completion,
-            wall_time_s=time.perf_counter() - t0,
+            description=self.description,
+            task_completed=self.completion_s is not None,
+            completion_time_s=self.completion_s,
+            wall_time_s=time.perf_counter() - self._t0,
             log=log,
             stage_s=stage_s,
         )
 
-    def _decide(
-        self,
-        policy: Policy,
-        sim: WorkstationSim,
-        task: PickAndPlaceTask,
-        true_arm: ArmPoints,
-        est_arm: ArmPoints | None,
-        sensor_ok: bool,
-        estimates: EstimateStream | None,
-        region_m: np.ndarray | None,
-        hand_speed_mps: float,
-    ) -> Decision:
-        arm = true_arm if policy.uses_ground_truth else est_arm
-        error = 0.0 if policy.uses_ground_truth or estimates is None else estimates.wrist_error_m
-        decision, _ = decide(
-            policy, self.sweep, task, sim.t_s, arm, error, sensor_ok, True, region_m, hand_speed_mps
-        )
-        return decision
+    def close(self) -> None:
+        """Give the BLAS/torch thread settings back (idempotent)."""
+        self._blas.close()
