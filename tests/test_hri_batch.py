@@ -1,6 +1,7 @@
 """Batches: deterministic seeds, resumable runs, Table IV report."""
 
 import json
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -108,3 +109,27 @@ def test_missing_menagerie_is_one_error_before_the_pool(tmp_path, monkeypatch):
     monkeypatch.setenv("MENAGERIE_ROOT", str(tmp_path / "no-menagerie"))
     with pytest.raises(ModelResolutionError, match="MENAGERIE_ROOT"):
         run_batch(BatchSpec("blocking", 1, "none", 0), tmp_path / "b", workers=2)
+
+
+def test_a_folder_of_recordings_becomes_the_mocap_trials(tmp_path):
+    """``--mocap DIR``: any folder of recordings (at any depth); trial i plays take i mod n,
+    and the batch's metadata lists the takes in trial order."""
+    import shutil
+
+    src = Path(__file__).parent / "data" / "mocap" / "hri_animations"
+    clips = tmp_path / "my_recordings" / "nested"
+    clips.mkdir(parents=True)
+    for name in ("PickPlaceCloseHuman/1.csv", "HumanRobotHandover/0.csv"):
+        shutil.copy(src / name, clips / name.replace("/", "_"))
+    spec = BatchSpec("mocap", 3, "oracle", 0, mocap_dir=str(tmp_path / "my_recordings"))
+    takes = sorted(str(p) for p in clips.iterdir())
+    assert spec.takes() == [takes[0], takes[1], takes[0]]
+    rows = sorted(run_batch(spec, tmp_path / "out", workers=1), key=lambda r: r["index"])
+    assert [Path(takes[i % 2]).name in r["description"] for i, r in enumerate(rows)] == [True] * 3
+    meta = json.loads((tmp_path / "out" / "batch-mocap-oracle.json").read_text())
+    assert meta["takes"] == spec.takes() and meta["mocap_dir"] == spec.mocap_dir
+    with pytest.raises(TwinError, match="for --scenario mocap"):
+        BatchSpec("blocking", 1, "oracle", 0, mocap_dir=str(tmp_path))
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(TwinError, match="no MoCap recordings"):
+        BatchSpec("mocap", 1, "oracle", 0, mocap_dir=str(tmp_path / "empty"))

@@ -19,6 +19,7 @@ app = typer.Typer(
 # --- sub-command groups (one line each; keep this block sorted) ---------------------------
 from twin.data.cli import app as dataset_app  # noqa: E402
 from twin.devices.cli import register as register_device_commands  # noqa: E402
+from twin.env.cli import learn  # noqa: E402
 from twin.estimation.cli import bench_app, calibrate, evaluate, train, tune  # noqa: E402
 from twin.fmg.cli import app as fmg_app  # noqa: E402
 from twin.hri.cli import app as trials_app  # noqa: E402
@@ -39,6 +40,7 @@ app.command("train")(train)
 app.command("evaluate")(evaluate)
 app.command("calibrate")(calibrate)
 app.command("tune")(tune)
+app.command("learn")(learn)
 app.add_typer(scene_app, name="scene")
 app.add_typer(trials_app, name="trials")
 app.command("info")(info)

@@ -38,6 +38,7 @@ STREAMS: dict[str, str] = {
     "importance": "the permutation-importance shuffles",
     "sessions_table": "the session subsets of the sessions-count table",
     "faults": "the emulated device's fault schedule",
+    "learn": "the batch seed of one `twin learn` training environment (its index)",
 }
 
 #: Largest base seed: two 32-bit words.

@@ -194,8 +194,8 @@ def replay(
     policy: Annotated[
         str,
         typer.Option(
-            help=f"Policy ({', '.join(STREAM_POLICIES)}), deciding against the twin's "
-            "robot on its path, under the trial loop's fail-safe."
+            help=f"Policy ({', '.join(STREAM_POLICIES)}, or learned:DIR), deciding against "
+            "the twin's robot on its path, under the trial loop's fail-safe."
         ),
     ] = "failsafe-only",
     seconds: Annotated[

@@ -18,11 +18,11 @@ from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
 
-from policies import POLICIES, make_policy
+from policies import make_policy, policy_label
 from twin import checks, seeds
 from twin.backends import check_backend, map_units
-from twin.errors import TwinError
-from twin.hri.scenarios import SCENARIOS
+from twin.errors import InputFormatError, TwinError
+from twin.hri.scenarios import SCENARIOS, mocap_takes
 from twin.hri.sensing import estimate_stream_for
 from twin.hri.trial import TrialConfig, TrialResult, TrialRunner
 from twin.io import atomic_write_json
@@ -43,21 +43,46 @@ class BatchSpec:
     seed: int
     checkpoint: str = "default"
     rerun: bool = False
+    mocap_dir: str | None = None
 
     def __post_init__(self) -> None:
         # Caught here, not in a worker after the pool has started. The scenario and the
         # policy become file names (batch-<scenario>-<policy>.json, trial ids): only the
-        # registered names pass, so nothing is written outside --out.
+        # registered names pass, and a learned actor's folder name is made file-safe
+        # (policy_label), so nothing is written outside --out. A learned actor is loaded
+        # once here, so a bad folder fails before the pool starts.
         if self.scenario not in SCENARIOS:
             raise TwinError(f"unknown scenario {self.scenario!r}; choose one of {SCENARIOS}")
-        if self.policy not in POLICIES:
-            raise TwinError(f"unknown policy {self.policy!r}; choose one of {sorted(POLICIES)}")
+        try:
+            make_policy(self.policy)
+        except ValueError as exc:
+            raise TwinError(str(exc)) from None
         checks.count(self.trials, "--trials", minimum=1)
         seeds.check_seed(self.seed)
+        if self.mocap_dir is not None:
+            if self.scenario != "mocap":
+                raise TwinError(f"--mocap DIR is for --scenario mocap, not {self.scenario!r}")
+            try:
+                mocap_takes(self.mocap_dir)
+            except InputFormatError as exc:
+                raise TwinError(f"--mocap: {exc}") from None
+
+    def takes(self) -> list[str] | None:
+        """The recordings trials 0, 1, ... play (``--mocap DIR``), None without one."""
+        if self.mocap_dir is None:
+            return None
+        takes = mocap_takes(self.mocap_dir)
+        return [str(takes[i % len(takes)]) for i in range(self.trials)]
 
     def configs(self) -> list[TrialConfig]:
         return [
-            TrialConfig(self.scenario, i, trial_seed(self.seed, self.scenario, i), self.policy)
+            TrialConfig(
+                self.scenario,
+                i,
+                trial_seed(self.seed, self.scenario, i),
+                self.policy,
+                self.mocap_dir,
+            )
             for i in range(self.trials)
         ]
 
@@ -123,6 +148,9 @@ def _batch_meta(spec: BatchSpec) -> dict:
         "seed": spec.seed,
         "checkpoint": spec.checkpoint,
         "rerun": spec.rerun,
+        "mocap_dir": spec.mocap_dir,
+        # The recordings the trials play, in trial order (--mocap DIR).
+        "takes": spec.takes(),
         "versions": {d: version(d) for d in ("fmg-twin", "mujoco", "myo-sim", "numpy")},
     }
 
@@ -135,7 +163,7 @@ RECORDING_WORKER_TASKS = 16
 #: What a resumed batch must share with the one that wrote the folder. ``trials`` may
 #: grow (a trial's seed depends on its index, not on the count, so the trials already there
 #: are the ones the larger batch would run), never shrink.
-RESUME_KEYS = ("scenario", "policy", "seed", "checkpoint", "rerun")
+RESUME_KEYS = ("scenario", "policy", "seed", "checkpoint", "rerun", "mocap_dir")
 
 
 def _check_resume(meta_path: Path, meta: dict) -> None:
@@ -207,7 +235,7 @@ def run_batches(
     (out_dir / "trials").mkdir(parents=True, exist_ok=True)
     jobs: list[tuple[TrialConfig, BatchSpec]] = []
     for spec in specs:
-        meta_path = out_dir / f"batch-{spec.scenario}-{spec.policy}.json"
+        meta_path = out_dir / f"batch-{spec.scenario}-{policy_label(spec.policy)}.json"
         meta = _batch_meta(spec)
         if meta_path.exists():
             _check_resume(meta_path, meta)

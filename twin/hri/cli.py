@@ -32,7 +32,10 @@ def run(
         "mocap: real recordings).",
     ),
     trials: int = typer.Option(60, help="Number of trials."),
-    policy: str = typer.Option("pause_resume", help=f"One of {', '.join(sorted(POLICIES))}."),
+    policy: str = typer.Option(
+        "pause_resume",
+        help=f"One of {', '.join(sorted(POLICIES))}, or learned:DIR (a `twin learn` actor).",
+    ),
     workers: int = typer.Option(default_workers(), help="Worker processes."),
     out: Path = typer.Option(
         ..., "--out", help="Batch folder (resumable: finished trials are kept)."
@@ -52,10 +55,18 @@ def run(
     address: str | None = typer.Option(
         None, help="Ray cluster address (--backend ray; default: a local Ray runtime)."
     ),
+    mocap: Path | None = typer.Option(
+        None,
+        "--mocap",
+        help="--scenario mocap: a folder of recordings (Vicon CSV, generic CSV, C3D, BVH, at "
+        "any depth) whose takes trials 0, 1, ... play in turn (default: the shipped sets, a "
+        "take drawn per trial).",
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the table as JSON."),
 ) -> None:
     """Run a headless batch of trials (parallel, deterministic, resumable)."""
-    spec = BatchSpec(scenario, trials, policy, seed, checkpoint, rerun)
+    mocap_dir = None if mocap is None else str(mocap.resolve())
+    spec = BatchSpec(scenario, trials, policy, seed, checkpoint, rerun, mocap_dir)
     checks.count(workers, "--workers")
     check_output_dir(out, "--out")
     bars: list[tqdm] = []  # made at the first progress call: a refused batch shows no bar

@@ -117,7 +117,8 @@ def observe(
     hand_speed_mps: float = 0.0,
 ) -> Observation:
     """The observation ``policy`` gets at path time ``task.s``: the robot now, the path
-    ahead, end-effector speed, stopping time, and the arm with its region and speed.
+    ahead, end-effector speed, stopping time, path phase and joint positions, and the arm
+    with its region and speed.
 
     The path ahead is braking-aware: it spans the policy's horizon plus the time the robot
     needs to stop from its current speed, so a pause decided now is judged against where
@@ -139,6 +140,8 @@ def observe(
         sensor_ok=sensor_ok,
         arm_region_m=arm_region_m,
         hand_speed_mps=hand_speed_mps,
+        path_phase=task.s / task.path.duration_s,
+        robot_qpos=task.path.evaluate(task.s)[0],
     )
 
 

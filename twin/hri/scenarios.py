@@ -180,12 +180,20 @@ MOCAP_TAKE_FOLDERS = ("hri_animations/PickPlaceCloseHuman", "hri_animations/Huma
 MOCAP_PLAY_S = 12.0
 
 
+#: File endings of the recordings ``--mocap DIR`` replays (the readers of twin.mocap.load
+#: pick the format from the file itself: Vicon CSV, generic arm CSV, C3D, BVH).
+RECORDING_SUFFIXES = (".csv", ".c3d", ".bvh")
+
+
 def mocap_takes(root: str | Path | None = None) -> list[Path]:
     """The recordings the ``mocap`` scenario draws from, in a fixed order.
 
     Args:
-        root: a MoCap folder (holding ``hri_animations/``); None: the full sets through
-            :mod:`twin.mocap.store` ($TWIN_MOCAP_DIR, else fetched into the user cache).
+        root: a MoCap folder: the sets' root (holding ``hri_animations/``: its
+            :data:`MOCAP_TAKE_FOLDERS`), or any folder of recordings (``--mocap DIR``:
+            every file under it ending in :data:`RECORDING_SUFFIXES`, at any depth);
+            None: the full sets through :mod:`twin.mocap.store` ($TWIN_MOCAP_DIR, else
+            fetched into the user cache).
 
     Raises:
         InputFormatError: ``root`` or its takes are missing.
@@ -202,12 +210,18 @@ def mocap_takes(root: str | Path | None = None) -> list[Path]:
             if rel.endswith(".csv")
         )
     root = Path(root)
-    takes = sorted(p for folder in MOCAP_TAKE_FOLDERS for p in (root / folder).glob("*.csv"))
+    if not root.is_dir():
+        raise InputFormatError(f"{root}: no such folder of MoCap recordings")
+    if any((root / folder).is_dir() for folder in MOCAP_TAKE_FOLDERS):
+        takes = sorted(p for folder in MOCAP_TAKE_FOLDERS for p in (root / folder).glob("*.csv"))
+    else:
+        takes = sorted(
+            p for p in root.rglob("*") if p.is_file() and p.suffix.lower() in RECORDING_SUFFIXES
+        )
     if not takes:
         raise InputFormatError(
-            f"{root}: no MoCap takes in {', '.join(MOCAP_TAKE_FOLDERS)} "
-            "(a folder holding hri_animations/; without one the full sets come through "
-            "twin.mocap.store)"
+            f"{root}: no MoCap recordings ({', '.join(RECORDING_SUFFIXES)} files, or the "
+            f"sets' {', '.join(MOCAP_TAKE_FOLDERS)})"
         )
     return takes
 
@@ -222,7 +236,10 @@ def _retargeted(path: Path) -> ArmMotion:
 
 
 def mocap_motion(
-    seed: int, path_cross_time_s: float, root: str | Path | None = None
+    seed: int,
+    path_cross_time_s: float,
+    root: str | Path | None = None,
+    take_index: int | None = None,
 ) -> ScenarioMotion:
     """A stretch of a real recording, entered from rest and left back to rest.
 
@@ -233,10 +250,13 @@ def mocap_motion(
         seed: trial seed: picks the take, the stretch and when it starts.
         path_cross_time_s: when the robot crosses in front of the user (trial time).
         root: the MoCap folder (see :func:`mocap_takes`).
+        take_index: play take ``take_index % n`` of the ``n`` in ``root`` (a batch over a
+            folder plays every take in turn); None: the seed picks one.
     """
     rng = seeds.stream(seed, "scenario")
     takes = mocap_takes(root)
-    path = takes[int(rng.integers(len(takes)))]
+    drawn = int(rng.integers(len(takes)))  # drawn either way: the other draws stay put
+    path = takes[drawn if take_index is None else take_index % len(takes)]
     clip = _retargeted(path)
     n_play = min(len(clip.t_s), round(MOCAP_PLAY_S * RATE_HZ))
     first = int(rng.integers(0, len(clip.t_s) - n_play + 1))
@@ -262,13 +282,29 @@ def mocap_motion(
 
 
 def scenario_motion(
-    ws: Workstation, scenario: str, seed: int, path_cross_time_s: float
+    ws: Workstation,
+    scenario: str,
+    seed: int,
+    path_cross_time_s: float,
+    mocap_dir: str | Path | None = None,
+    index: int | None = None,
 ) -> ScenarioMotion:
-    """The human motion of one trial of ``scenario`` (one of :data:`SCENARIOS`)."""
+    """The human motion of one trial of ``scenario`` (one of :data:`SCENARIOS`).
+
+    Args:
+        ws: the workstation.
+        scenario: the scenario.
+        seed: the trial's seed.
+        path_cross_time_s: when the robot crosses in front of the user (trial time).
+        mocap_dir: ``mocap`` only: a folder of recordings (``--mocap DIR``), whose takes
+            trial ``index`` plays in turn; None: the shipped sets, a take drawn by seed.
+        index: the trial's index in its batch.
+    """
     if scenario == "blocking":
         return blocking_motion(ws, seed, path_cross_time_s)
     if scenario == "natural":
         return natural_motion(ws, seed, path_cross_time_s)
     if scenario == "mocap":
-        return mocap_motion(seed, path_cross_time_s)
+        take = None if mocap_dir is None else index
+        return mocap_motion(seed, path_cross_time_s, mocap_dir, take)
     raise ValueError(f"unknown scenario {scenario!r}; choose one of {SCENARIOS}")

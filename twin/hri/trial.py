@@ -18,7 +18,7 @@ from typing import Protocol
 
 import numpy as np
 
-from policies import Decision, Policy, make_policy
+from policies import Decision, Observation, Policy, make_policy, policy_label
 from policies.geometry import (
     ARM_RADII_M,
     ROBOT_RADIUS_M,
@@ -31,7 +31,7 @@ from twin.body.motion import ArmMotion
 from twin.estimation.blas import single_blas_thread
 from twin.fmg.layout import attach_fmg_device
 from twin.frames import N_CHANNELS
-from twin.hri.control import HandSpeed, apply_decision, decide
+from twin.hri.control import HandSpeed, apply_decision, decide, observe
 from twin.hri.scenarios import PREROLL_S, scenario_motion
 from twin.hri.scoring import GT_HORIZON_S, TrialScore, score_trial
 from twin.scene.sim import WorkstationSim
@@ -88,17 +88,20 @@ class TrialConfig:
         scenario: ``blocking`` or ``natural`` (or a label for a given motion).
         index: trial number within its batch.
         seed: the trial's seed (motion, donning, sensor noise).
-        policy: policy name (pause_resume, ssm, oracle, none).
+        policy: policy name (pause_resume, ssm, oracle, none, ..., or learned:DIR).
+        mocap_dir: ``mocap`` scenario: the folder of recordings whose takes the trials
+            play in turn (``--mocap DIR``); None: the shipped sets.
     """
 
     scenario: str
     index: int
     seed: int
     policy: str
+    mocap_dir: str | None = None
 
     @property
     def trial_id(self) -> str:
-        return f"{self.scenario}-{self.policy}-{self.index:04d}"
+        return f"{self.scenario}-{policy_label(self.policy)}-{self.index:04d}"
 
 
 #: The stages a trial's wall time is split into (``TrialResult.stage_s``).
@@ -207,7 +210,14 @@ class TrialRunner:
     def motion_for(self, config: TrialConfig) -> tuple[ArmMotion, str]:
         """The scenario's human motion for a trial, held at its last pose to the longest
         trial so that the worn device has frames for every tick."""
-        made = scenario_motion(self.ws, config.scenario, config.seed, self.path_cross_time_s)
+        made = scenario_motion(
+            self.ws,
+            config.scenario,
+            config.seed,
+            self.path_cross_time_s,
+            config.mocap_dir,
+            config.index,
+        )
         return hold_until(made.motion, PREROLL_S + MAX_TRIAL_S), made.description
 
     def run(
@@ -246,6 +256,16 @@ class TrialRunner:
         """A trial at its first tick, to be stepped (:class:`TrialEpisode`); arguments as
         :meth:`run`'s."""
         return TrialEpisode(self, config, motion, estimates, policy, description)
+
+
+@dataclass(frozen=True)
+class TickTruth:
+    """The ground truth after one tick (:meth:`TrialEpisode.tick_truth`)."""
+
+    clearance_now_m: float
+    clearance_ahead_m: float
+    contacts: int
+    path_speed: float
 
 
 class TrialEpisode:
@@ -323,6 +343,12 @@ class TrialEpisode:
         self.estimate: ArmEstimate | None = None
         self.sensor_ok = True
         self.decision: Decision = _PREROLL_DECISION
+        self._sensed = False
+        self._counts: np.ndarray | None = None
+        self._arm: ArmPoints | None = None
+        self._region: np.ndarray | None = None
+        self._error_m = 0.0
+        self._speed_mps = 0.0
         self._blas = contextlib.ExitStack()
         self._blas.enter_context(single_blas_thread())
 
@@ -337,45 +363,85 @@ class TrialEpisode:
         return self.n_ticks < self.n_preroll
 
     def step(self) -> Decision:
-        """Run one control tick; the decision that was applied."""
+        """Run one control tick (:meth:`sense`, then :meth:`act`); the decision applied."""
+        self.sense()
+        return self.act()
+
+    def sense(self) -> None:
+        """The first half of a tick: read the stream and take in what the policy will see
+        (:meth:`observation` builds it; :meth:`act` decides on it)."""
         if self.done:
             raise RuntimeError(f"trial {self.config.trial_id} is over")
-        clock = time.perf_counter
-        sim, task, policy, shoulder = self.sim, self.task, self.policy, self._shoulder
-        tick = self.n_ticks
-        c0 = clock()
+        if self._sensed:
+            raise RuntimeError("sense() twice without act(): a tick reads the stream once")
+        c0 = time.perf_counter()
         est, sensor_ok, counts = (
             (None, True, None) if self.estimates is None else self.estimates.next()
         )
-        c1 = clock()
+        c1 = time.perf_counter()
+        policy, sim, shoulder = self.policy, self.sim, self._shoulder
+        est_arm = None
+        if est is not None:
+            est_arm = ArmPoints(
+                shoulder, shoulder + est.elbow_rel_shoulder_m, shoulder + est.wrist_rel_shoulder_m
+            )
         if policy.uses_ground_truth:
-            speed = self._hand_speed.update(sim.t_s, self._arm_now[2])
+            arm_now = self._arm_now
+            self._arm = ArmPoints(arm_now[0], arm_now[1], arm_now[2])
+            self._region = self._truth_region
+            self._error_m = 0.0
         else:
-            wrist = None if est is None else shoulder + est.wrist_rel_shoulder_m
-            speed = self._hand_speed.update(sim.t_s, wrist)
+            self._arm = est_arm
+            self._region = getattr(est, "region_m", None)
+            self._error_m = 0.0 if self.estimates is None else self.estimates.wrist_error_m
+        wrist = self._arm.wrist_m if self._arm is not None else None
+        self._speed_mps = self._hand_speed.update(sim.t_s, wrist)
+        self.estimate, self.sensor_ok, self._counts = est, sensor_ok, counts
+        self._sensed = True
+        self._stage["stream"] += c1 - c0
+        self._stage["policy"] += time.perf_counter() - c1
+
+    def observation(self) -> Observation:
+        """What the policy sees at this tick (after :meth:`sense`), whether or not the
+        fail-safe lets it decide."""
+        if not self._sensed:
+            raise RuntimeError("observation() before sense()")
+        return observe(
+            self.policy,
+            self.runner.sweep,
+            self.task,
+            self.sim.t_s,
+            self._arm,
+            self._error_m,
+            self.sensor_ok,
+            self._region,
+            self._speed_mps,
+        )
+
+    def act(self) -> Decision:
+        """The second half of a tick: decide (the pre-roll's pause, or the policy under the
+        fail-safe), apply it, advance the physics and log the tick."""
+        if not self._sensed:
+            raise RuntimeError("act() before sense()")
+        clock = time.perf_counter
+        sim, task, policy, shoulder = self.sim, self.task, self.policy, self._shoulder
+        tick = self.n_ticks
+        est, sensor_ok, counts = self.estimate, self.sensor_ok, self._counts
+        c1 = clock()
         if tick < self.n_preroll:
             decision = _PREROLL_DECISION
         else:
-            arm_now = self._arm_now
-            true_arm = ArmPoints(arm_now[0], arm_now[1], arm_now[2])
-            est_arm = None
-            if est is not None:
-                est_arm = ArmPoints(
-                    shoulder,
-                    shoulder + est.elbow_rel_shoulder_m,
-                    shoulder + est.wrist_rel_shoulder_m,
-                )
-            region = (
-                self._truth_region if policy.uses_ground_truth else getattr(est, "region_m", None)
-            )
-            arm = true_arm if policy.uses_ground_truth else est_arm
-            error = (
-                0.0
-                if policy.uses_ground_truth or self.estimates is None
-                else self.estimates.wrist_error_m
-            )
             decision, _ = decide(
-                policy, self.runner.sweep, task, sim.t_s, arm, error, sensor_ok, True, region, speed
+                policy,
+                self.runner.sweep,
+                task,
+                sim.t_s,
+                self._arm,
+                self._error_m,
+                sensor_ok,
+                True,
+                self._region,
+                self._speed_mps,
             )
         c2 = clock()
         apply_decision(task, decision)
@@ -403,16 +469,40 @@ class TrialEpisode:
             self._fsr_ticks.append(tick)
         c5 = clock()
         stage = self._stage
-        stage["stream"] += c1 - c0
         stage["policy"] += c2 - c1
         stage["control"] += c3 - c2
         stage["physics"] += c4 - c3
         stage["truth"] += c5 - c4
         self.n_ticks = tick + 1
-        self.estimate, self.sensor_ok, self.decision = est, sensor_ok, decision
+        self.decision = decision
+        self._sensed = False
         if task.done:
             self.completion_s = sim.t_s - PREROLL_S
         return decision
+
+    @property
+    def latest_counts(self) -> np.ndarray | None:
+        """The FSR counts of the frame the latest :meth:`sense` read (None: no frame)."""
+        return self._counts
+
+    def tick_truth(self, tick: int) -> TickTruth:
+        """The ground truth after ``tick``: the true arm's capsule clearances (what
+        :meth:`finish` computes for all ticks at once; a reward needs it as the trial
+        runs), the contacts and the path speed."""
+        arm = self._arm_log[tick]
+        segs = arm_capsules(arm[None, 0], arm[None, 1], arm[None, 2])
+        sweep = self.runner.sweep
+        ahead = sweep.segments_ahead_many(self._s_log[tick : tick + 1], GT_HORIZON_S)
+        dist = segment_distances(segs, ahead)
+        dist -= ARM_RADII_M[:, None]
+        dist -= ROBOT_RADIUS_M
+        n_now = sweep.segments_m.shape[1]
+        return TickTruth(
+            clearance_now_m=float(dist[..., :n_now].min()),
+            clearance_ahead_m=float(dist.min()),
+            contacts=int(self._contacts_log[tick]),
+            path_speed=float(self._speed_log[tick]),
+        )
 
     def finish(self) -> TrialResult:
         """The ground truth over all ticks run, the score and the log (the trial may have

@@ -1,0 +1,53 @@
+"""A path-speed scale in [0, 1] as a decision, and the policy whose scale is set from
+outside each tick (the learning environment's action, :mod:`twin.env`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from policies.base import Action, Decision, Observation
+
+#: A scale below this pauses the robot (a stop, with the task's braking); above ``GO_ABOVE``
+#: it goes at the nominal speed; between, it slows to the scale.
+PAUSE_BELOW = 0.05
+GO_ABOVE = 0.95
+
+
+def speed_decision(scale: float, why: str = "") -> Decision:
+    """The decision for a path-speed scale (clipped to [0, 1]; non-finite pauses)."""
+    if not np.isfinite(scale):
+        return Decision.pause(f"{why}non-finite speed scale".strip())
+    s = float(np.clip(scale, 0.0, 1.0))
+    if s < PAUSE_BELOW:
+        return Decision.pause(f"{why}speed {s:.2f}".strip())
+    if s > GO_ABOVE:
+        return Decision.go(f"{why}speed {s:.2f}".strip())
+    return Decision(Action.SLOW, s, f"{why}speed {s:.2f}".strip())
+
+
+@dataclass
+class ExternalSpeed:
+    """A policy that applies the speed scale its owner sets before each tick.
+
+    It uses the estimate (the fail-safe holds it like any estimator-driven policy) and
+    keeps the last :class:`Observation` for its owner to read.
+    """
+
+    horizon_s: float = 0.5
+    scale: float = 1.0
+    last_observation: Observation | None = field(default=None, repr=False)
+
+    name: ClassVar[str] = "external"
+    uses_ground_truth: ClassVar[bool] = False
+    uses_estimate: ClassVar[bool] = True
+
+    def reset(self) -> None:
+        self.scale = 1.0
+        self.last_observation = None
+
+    def decide(self, obs: Observation) -> Decision:
+        self.last_observation = obs
+        return speed_decision(self.scale, "agent: ")
