@@ -14,7 +14,11 @@ Run twice on the same eight motions: with the shipped re-donning (session k donn
 ``twin fmg simulate --session k`` does) and with one fixed donning (session 0's fit for
 every session; the noise stream still per session). Prints JSON.
 
-    taskset -c 0 python benchmarks/fmg_probe.py [--seed 0] [--seconds 60]
+``--hold NAME`` (repeatable) holds those variations of ``DONNING_SPEC`` at their centre in
+every session while the rest re-don as shipped, for the sensitivity table of
+docs/fmg-model.md (what each physical cause of donning variation costs the probe).
+
+    taskset -c 0 python benchmarks/fmg_probe.py [--seed 0] [--seconds 60] [--hold NAME ...]
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import numpy as np
 
 from twin import seeds
 from twin.fmg.device import SimulatedFsrDevice
+from twin.fmg.donning import DONNING_SPEC, Variation, draw_values
 from twin.fmg.labels import arm_labels
 from twin.mocap.synthetic import RATE_HZ, generate_session
 
@@ -94,15 +99,38 @@ def probe(sessions: list[dict], target: str, select=None) -> float:
     return r2(f(np.vstack(xt)), np.vstack(yt))
 
 
-def simulate(device: SimulatedFsrDevice, seed: int, seconds: float, fixed: bool) -> list[dict]:
-    """The eight sessions of `twin fmg simulate` (shipped donning, or session 0's for all)."""
+def centre(v: Variation) -> float:
+    """The middle of a variation's distribution (mean, median or mid-range)."""
+    if v.dist == "normal":
+        return v.loc
+    if v.dist == "lognormal":
+        return float(np.exp(v.loc))
+    return 0.5 * (v.loc + v.scale)
+
+
+def simulate(
+    device: SimulatedFsrDevice, seed: int, seconds: float, fixed: bool, hold: tuple[str, ...] = ()
+) -> list[dict]:
+    """The eight sessions of `twin fmg simulate` (shipped donning, or session 0's for all;
+    the variations named in ``hold`` at their centre)."""
     out = []
     fixed_donning = device.don(seed, 0)
+    spec = {v.name: v for v in DONNING_SPEC}
+    n_buttons = len(device.layout.names)
     for k in range(N_TRAIN + N_TEST):
         motion = generate_session(
             "mixed", round(seconds * RATE_HZ), seeds.derive(seed, "motion", k), device.kinematics
         )
-        donning = dataclasses.replace(fixed_donning, session=k) if fixed else device.don(seed, k)
+        if fixed:
+            donning = dataclasses.replace(fixed_donning, session=k)
+        elif hold:
+            values = draw_values(seed, k, n_buttons)
+            for name in hold:
+                c = centre(spec[name])
+                values[name] = [c] * n_buttons if spec[name].per_button else c
+            donning = device.replay_donning(values, session=k, seed=seed)
+        else:
+            donning = device.don(seed, k)
         frames, _ = device.counts(motion, donning, seed)
         labels = arm_labels(motion, device.kinematics)
         out.append({"counts": frames.counts, "q": motion.arm_q_rad, **labels})
@@ -113,12 +141,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--seconds", type=float, default=60.0)
+    names = [v.name for v in DONNING_SPEC]
+    parser.add_argument("--hold", action="append", default=[], choices=names, metavar="NAME")
     args = parser.parse_args()
     device = SimulatedFsrDevice()
     result: dict = {"seed": args.seed, "seconds": args.seconds, "train": N_TRAIN, "test": N_TEST}
     t0 = time.perf_counter()
-    for name, fixed in (("shipped_donning", False), ("fixed_donning", True)):
-        sessions = simulate(device, args.seed, args.seconds, fixed)
+    runs = (
+        (("held:" + "+".join(args.hold), False),)
+        if args.hold
+        else (("shipped_donning", False), ("fixed_donning", True))
+    )
+    for name, fixed in runs:
+        sessions = simulate(device, args.seed, args.seconds, fixed, tuple(args.hold))
         for s in sessions:
             for dof, col in DOFS.items():
                 s[dof] = s["q"][:, col]

@@ -8,7 +8,7 @@ picks trial ``i``); a plain ``reset()`` goes on to the next trial. A finished ep
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -23,7 +23,7 @@ ENV_ID = "twin/Hri-v0"
 class GymHriEnv(gymnasium.Env):
     """The HRI trial as a Gymnasium environment (arguments as :class:`HriEnv`'s)."""
 
-    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (gymnasium's)
 
     def __init__(
         self,

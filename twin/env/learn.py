@@ -134,10 +134,12 @@ def learn(
     wall_s = time.perf_counter() - t0
     venv.close()
 
-    pi = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)]
+    pi: list[Any] = [
+        m for m in model.policy.mlp_extractor.policy_net if isinstance(m, torch.nn.Linear)
+    ]
     pi.append(model.policy.action_net)
     layers = [(m.weight.detach().numpy(), m.bias.detach().numpy()) for m in pi]
-    rms = venv.obs_rms
+    rms: Any = venv.obs_rms  # one RunningMeanStd: the observation is a Box
     summary: dict[str, Any] = {
         "algo": "ppo",
         "library": "stable-baselines3",
