@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar
 
+import numpy as np
+
 from policies.base import Decision, Latch, Observation, PauseLatch
 from policies.geometry import PAPER_CLEARANCE_M, arm_robot_clearance_m
 
@@ -20,12 +22,18 @@ class PauseResume:
         resume_clearance_m: resume only once the arm is farther than this (hysteresis).
         min_dwell_s: stay paused at least this long once paused.
         horizon_s: how much of the path ahead counts as "the path".
+        hand_approach: also grow the arm's capsules by the hand's speed times the reaction
+            plus the stopping time (ISO/TS 15066's v_h (T_r + T_s)): a hand that comes
+            faster than the robot can stop is met in time. Off for the paper's rule.
+        reaction_time_s: T_r of that term (a tick, the servo).
     """
 
     clearance_m: float = PAPER_CLEARANCE_M
     resume_clearance_m: float = PAPER_CLEARANCE_M + 0.030
     min_dwell_s: float = 0.5
     horizon_s: float = 0.5
+    hand_approach: bool = False
+    reaction_time_s: float = 0.05
 
     name: ClassVar[str] = "pause_resume"
     uses_ground_truth: ClassVar[bool] = False
@@ -40,7 +48,11 @@ class PauseResume:
     def decide(self, obs: Observation) -> Decision:
         if obs.arm is None:
             return Decision.pause("no estimate")
-        clearance = arm_robot_clearance_m(obs.arm, obs.robot_ahead)
+        inflate = None
+        if self.hand_approach:
+            reach = obs.hand_speed_mps * (self.reaction_time_s + obs.stopping_time_s)
+            inflate = np.full(3, reach)
+        clearance = arm_robot_clearance_m(obs.arm, obs.robot_ahead, inflate)
         latch = self._latch.step(
             obs.t_s, clearance, self.clearance_m, self.resume_clearance_m, self.min_dwell_s
         )

@@ -38,6 +38,8 @@ def test_registry_names():
     assert set(POLICIES) == {"pause_resume", "calibrated", "ssm", "oracle", "none", "failsafe-only"}
     with pytest.raises(ValueError, match="unknown policy"):
         make_policy("nope")
+    with pytest.raises(ValueError, match=r"learned:DIR"):
+        make_policy("nope")
 
 
 def test_failsafe_only_goes_and_leaves_pausing_to_the_loop():
@@ -119,3 +121,12 @@ def test_calibrated_pauses_without_a_region_and_resumes_with_hysteresis():
     assert q.decide(_obs(0.0, 0.20, region=(0.0, 0.0))).action is Action.PAUSE
     assert q.decide(_obs(0.2, -0.3, region=(0.0, 0.0))).action is Action.PAUSE  # dwell
     assert q.decide(_obs(0.6, -0.3, region=(0.0, 0.0))).action is Action.GO
+
+
+def test_oracle_meets_a_fast_hand_over_the_stopping_time_the_paper_rule_does_not():
+    # 170 mm of clearance, the hand coming at 1 m/s, 0.2 s to stop: 250 mm of approach.
+    fast = dict(hand_speed=1.0, stop_s=0.2)
+    assert make_policy("pause_resume").decide(_obs(0.0, 0.10, **fast)).action is Action.GO
+    assert make_policy("oracle").decide(_obs(0.0, 0.10, **fast)).action is Action.PAUSE
+    # A still hand: the oracle is the paper's rule.
+    assert make_policy("oracle").decide(_obs(0.0, 0.10)).action is Action.GO
