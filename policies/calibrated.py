@@ -47,6 +47,8 @@ class Calibrated:
         robot_uncertainty_m: Z_r.
         horizon_s: the look-ahead along the path before the stopping time is added (the
             reaction time: the robot moves on until the decision reaches it).
+        region_scale: the calibrated region's radii are multiplied by this (1: the
+            checkpoint's stated coverage; the knob ``twin trials frontier`` sweeps).
     """
 
     clearance_m: float = PAPER_CLEARANCE_M
@@ -57,6 +59,7 @@ class Calibrated:
     max_hand_speed_mps: float = 1.5
     robot_uncertainty_m: float = 0.005
     horizon_s: float = 0.05
+    region_scale: float = 1.0
 
     name: ClassVar[str] = "calibrated"
     uses_ground_truth: ClassVar[bool] = False
@@ -76,7 +79,7 @@ class Calibrated:
         """
         if obs.arm_region_m is None:
             raise ValueError("the observation has no calibrated region")
-        elbow, wrist = (float(r) for r in obs.arm_region_m)
+        elbow, wrist = (self.region_scale * float(r) for r in obs.arm_region_m)
         speed = float(np.clip(obs.hand_speed_mps, self.min_hand_speed_mps, self.max_hand_speed_mps))
         approach = speed * (self.reaction_time_s + obs.stopping_time_s)
         region = np.array([elbow, max(elbow, wrist), wrist])

@@ -19,7 +19,7 @@ class PauseResume:
     Args:
         clearance_m: pause when the arm is closer than this to the robot or its path ahead
             (the paper's 150 mm, chosen from the estimator's accuracy).
-        resume_clearance_m: resume only once the arm is farther than this (hysteresis).
+        hysteresis_m: resume only once the arm is farther than the clearance plus this.
         min_dwell_s: stay paused at least this long once paused.
         horizon_s: how much of the path ahead counts as "the path".
         hand_approach: also grow the arm's capsules by the hand's speed times the reaction
@@ -29,7 +29,7 @@ class PauseResume:
     """
 
     clearance_m: float = PAPER_CLEARANCE_M
-    resume_clearance_m: float = PAPER_CLEARANCE_M + 0.030
+    hysteresis_m: float = 0.030
     min_dwell_s: float = 0.5
     horizon_s: float = 0.5
     hand_approach: bool = False
@@ -54,7 +54,11 @@ class PauseResume:
             inflate = np.full(3, reach)
         clearance = arm_robot_clearance_m(obs.arm, obs.robot_ahead, inflate)
         latch = self._latch.step(
-            obs.t_s, clearance, self.clearance_m, self.resume_clearance_m, self.min_dwell_s
+            obs.t_s,
+            clearance,
+            self.clearance_m,
+            self.clearance_m + self.hysteresis_m,
+            self.min_dwell_s,
         )
         if latch is Latch.PAUSE:
             return Decision.pause(f"arm {clearance * 1000:.0f} mm from the path")

@@ -130,3 +130,22 @@ def test_oracle_meets_a_fast_hand_over_the_stopping_time_the_paper_rule_does_not
     assert make_policy("oracle").decide(_obs(0.0, 0.10, **fast)).action is Action.PAUSE
     # A still hand: the oracle is the paper's rule.
     assert make_policy("oracle").decide(_obs(0.0, 0.10)).action is Action.GO
+
+
+def test_policy_specs_with_parameters_and_their_file_safe_labels():
+    from policies import policy_label
+    from policies.pause_resume import PauseResume
+
+    p = make_policy("pause_resume:clearance_m=0.25,hand_approach=true")
+    assert isinstance(p, PauseResume) and p.clearance_m == 0.25 and p.hand_approach
+    assert make_policy("calibrated:region_scale=0.5").region_scale == 0.5
+    assert policy_label("pause_resume:clearance_m=0.25") == "pause_resume-clearance_m=0.25"
+    assert "/" not in policy_label("oracle:clearance_m=../../x")
+    for bad, why in [
+        ("pause_resume:foo=1", "FIELD=VALUE"),
+        ("pause_resume:clearance_m=x", "not a number"),
+        ("pause_resume:clearance_m=inf", "not finite"),
+        ("pause_resume:hand_approach=1", "true or false"),
+    ]:
+        with pytest.raises(ValueError, match=why):
+            make_policy(bad)

@@ -104,6 +104,58 @@ def report(
         typer.echo(markdown(rows))
 
 
+@app.command("frontier")
+def frontier(
+    out: Path = typer.Option(..., "--out", help="Batch folder for the sweep (resumable)."),
+    trials: int = typer.Option(10, help="Trials per scenario and point."),
+    seed: int = typer.Option(0, help="Batch seed (the same people for every point)."),
+    workers: int = typer.Option(default_workers(), help="Worker processes."),
+    point: list[str] = typer.Option(
+        [], "--point", help="A policy spec to run (repeatable; default: the built-in sweep)."
+    ),
+    from_dir: list[Path] = typer.Option(
+        [], "--from", help="Also plot the points of these batch folders (e.g. Table IV's)."
+    ),
+    checkpoint: str = typer.Option("default", help="Estimator checkpoint."),
+    as_json: bool = typer.Option(False, "--json", help="Print the points as JSON."),
+) -> None:
+    """Success against missed-stop rate as each policy's margin varies (frontier.png)."""
+    from twin.hri.batch import run_batches
+    from twin.hri.frontier import FRONTIER_SCENARIOS, FRONTIER_SPECS, frontier_points, plot_frontier
+
+    check_seed(seed)
+    checks.count(trials, "--trials")
+    checks.count(workers, "--workers")
+    check_output_dir(out, "--out")
+    specs = [
+        BatchSpec(scenario, trials, p, seed, checkpoint)
+        for p in (point or list(FRONTIER_SPECS))
+        for scenario in FRONTIER_SCENARIOS
+    ]
+    bar = tqdm(total=len(specs) * trials, desc="frontier", unit="trial")
+
+    def progress(done: int, total: int) -> None:
+        bar.n = done
+        bar.refresh()
+
+    summaries = run_batches(specs, out, workers, progress)
+    bar.close()
+    for folder in from_dir:
+        summaries += load_trials(folder)
+    points = frontier_points(summaries)
+    atomic_write_json(out / "frontier.json", {"seed": seed, "trials": trials, "points": points})
+    plot_frontier(out / "frontier.png", points)
+    if as_json:
+        typer.echo(json.dumps({"out": str(out), "points": points}))
+        return
+    for p in points:
+        typer.echo(
+            f"{p['policy']:<40} n={p['trials']:<4} success {p['success_rate']:.0%}  "
+            f"missed {p['missed_stop_rate']:.0%}"
+        )
+    typer.echo(f"wrote {out / 'frontier.png'}")
+
+
 def demo(
     out: Path = typer.Option(Path("runs/demo"), "--out", help="Output folder (resumable)."),
     trials: int = typer.Option(4, help="Trials per scenario and policy."),
