@@ -22,6 +22,9 @@ def learn(
     checkpoint: str = typer.Option("default", help="The estimator the environments run."),
     ticks_per_step: int = typer.Option(5, help="Control ticks (10 ms) per agent step."),
     progress: bool = typer.Option(True, help="Show a progress bar."),
+    max_wall_s: float | None = typer.Option(
+        None, "--seconds", help="Stop after this many wall seconds (the actor so far is kept)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
     """Train a path-speed policy on the HRI environment (then --policy learned:DIR)."""
@@ -31,9 +34,11 @@ def learn(
     checks.count(steps, "--steps", minimum=1)
     checks.count(envs, "--envs", minimum=1)
     checks.count(ticks_per_step, "--ticks-per-step", minimum=1)
+    if max_wall_s is not None:
+        checks.positive(max_wall_s, "--seconds")
     from twin.env.learn import learn as run_learn
 
-    summary = run_learn(out, steps, seed, envs, checkpoint, ticks_per_step, progress)
+    summary = run_learn(out, steps, seed, envs, checkpoint, ticks_per_step, progress, max_wall_s)
     if as_json:
         typer.echo(json.dumps({"out": str(out), **summary}))
     else:

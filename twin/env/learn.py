@@ -46,6 +46,7 @@ def learn(
     checkpoint: str = "default",
     ticks_per_step: int = 5,
     progress: bool = True,
+    max_wall_s: float | None = None,
 ) -> dict:
     """Train a speed policy with PPO and write it to ``out``.
 
@@ -58,6 +59,8 @@ def learn(
         checkpoint: the estimator the environments run.
         ticks_per_step: control ticks per agent step.
         progress: show a progress bar.
+        max_wall_s: stop after this many wall seconds even if ``steps`` are not done (the
+            actor as it stands is exported; the summary says so).
 
     Returns:
         The training summary (also in ``training.json``).
@@ -112,6 +115,9 @@ def learn(
 
         def _on_step(self) -> bool:
             self.bar.update(len(self.locals["infos"]))
+            if max_wall_s is not None and time.perf_counter() - t0 > max_wall_s:
+                stopped[0] = True
+                return False
             for info in self.locals["infos"]:
                 ep = info.get("episode")
                 if ep is not None:
@@ -129,6 +135,7 @@ def learn(
         def _on_training_end(self) -> None:
             self.bar.close()
 
+    stopped = [False]
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, callback=Log())
     wall_s = time.perf_counter() - t0
@@ -153,6 +160,8 @@ def learn(
         "reward": reward.as_dict(),
         "episodes": len(episodes),
         "wall_s": round(wall_s, 1),
+        "steps_asked": steps,
+        "stopped_by_wall_limit": stopped[0],
     }
     write_actor(out, layers, rms.mean, rms.var, summary, obs_clip=float(venv.clip_obs))
     atomic_write_json(out / "training.json", {**summary, "episode_log": episodes})
