@@ -3,7 +3,7 @@ outside each tick (the learning environment's action, :mod:`twin.env`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -32,13 +32,13 @@ def speed_decision(scale: float, why: str = "") -> Decision:
 class ExternalSpeed:
     """A policy that applies the speed scale its owner sets before each tick.
 
-    It uses the estimate (the fail-safe holds it like any estimator-driven policy) and
-    keeps the last :class:`Observation` for its owner to read.
+    It uses the estimate (the fail-safe holds it like any estimator-driven policy); its
+    look-ahead is the learned actor's, so the observation its owner builds is the one
+    ``learned:DIR`` sees in a trial.
     """
 
     horizon_s: float = 0.5
     scale: float = 1.0
-    last_observation: Observation | None = field(default=None, repr=False)
 
     name: ClassVar[str] = "external"
     uses_ground_truth: ClassVar[bool] = False
@@ -46,8 +46,6 @@ class ExternalSpeed:
 
     def reset(self) -> None:
         self.scale = 1.0
-        self.last_observation = None
 
     def decide(self, obs: Observation) -> Decision:
-        self.last_observation = obs
         return speed_decision(self.scale, "agent: ")
