@@ -181,11 +181,13 @@ def plot_curve(path: Path, episodes: list[dict], summary: dict) -> None:
         x = np.array([e["step"] for e in episodes])
         r = np.array([e["return"] for e in episodes])
         ax_r.plot(x, r, ".", alpha=0.4, label="episode")
+        # Trailing running means over k episodes (no padding at the ends).
         k = max(1, len(r) // 10)
-        ax_r.plot(x, np.convolve(r, np.ones(k) / k, mode="same"), "-", label=f"mean of {k}")
+        xk = x[k - 1 :]
+        ax_r.plot(xk, np.convolve(r, np.ones(k) / k, mode="valid"), "-", label=f"mean of {k}")
         for outcome in ("success", "missed_stop", "unnecessary_stop"):
             hit = np.array([e["outcome"] == outcome for e in episodes], float)
-            ax_o.plot(x, np.convolve(hit, np.ones(k) / k, mode="same"), label=outcome)
+            ax_o.plot(xk, np.convolve(hit, np.ones(k) / k, mode="valid"), label=outcome)
     ax_r.set_ylabel("return")
     ax_r.legend()
     ax_o.set_ylabel("share (running mean)")
