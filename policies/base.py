@@ -66,6 +66,7 @@ class Observation:
             true joints with the estimator's calibrated probability, (2,); zeros for the
             true pose, None when the estimator is not calibrated.
         hand_speed_mps: the wrist's speed, from the recent estimates (or the truth).
+        hand_velocity_mps: the wrist's velocity (3,) behind that speed; None if unknown.
         path_phase: how far along its pick-and-place path the robot is (0 at the start, 1
             at the end).
         robot_qpos: the robot's commanded joint positions on its path now (7,), rad.
@@ -81,6 +82,7 @@ class Observation:
     sensor_ok: bool
     arm_region_m: np.ndarray | None = None
     hand_speed_mps: float = 0.0
+    hand_velocity_mps: np.ndarray | None = None
     path_phase: float = 0.0
     robot_qpos: np.ndarray | None = None
 

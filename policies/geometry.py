@@ -156,6 +156,16 @@ def _min_capsule_distance(
     return best
 
 
+def nearest_point_on_segments(point: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """The point of segments (K, 2, 3) nearest to ``point`` (3,)."""
+    a, b = segments[:, 0], segments[:, 1]
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18)
+    t = np.clip(np.einsum("ij,ij->i", point - a, ab) / denom, 0.0, 1.0)
+    q = a + t[:, None] * ab
+    return q[np.argmin(np.einsum("ij,ij->i", q - point, q - point))]
+
+
 def arm_robot_clearance_m(
     arm: ArmPoints, robot_segments: np.ndarray, inflation_m: np.ndarray | None = None
 ) -> float:

@@ -9,7 +9,7 @@ from typing import ClassVar
 import numpy as np
 
 from policies.base import Decision, Latch, Observation, PauseLatch
-from policies.geometry import PAPER_CLEARANCE_M, arm_robot_clearance_m
+from policies.geometry import PAPER_CLEARANCE_M, arm_robot_clearance_m, nearest_point_on_segments
 
 
 @dataclass
@@ -22,9 +22,12 @@ class PauseResume:
         hysteresis_m: resume only once the arm is farther than the clearance plus this.
         min_dwell_s: stay paused at least this long once paused.
         horizon_s: how much of the path ahead counts as "the path".
-        hand_approach: also grow the arm's capsules by the hand's speed times the reaction
-            plus the stopping time (ISO/TS 15066's v_h (T_r + T_s)): a hand that comes
-            faster than the robot can stop is met in time. Off for the paper's rule.
+        hand_approach: also grow the arm's capsules by the hand's approach speed times the
+            reaction plus the stopping time (ISO/TS 15066's v_h (T_r + T_s)): a hand that
+            comes faster than the robot can stop is met in time. v_h is the wrist velocity's
+            component towards the nearest point of the robot's sweep (the full speed when
+            the velocity is unknown): a hand moving along or away from the path adds
+            nothing. Off for the paper's rule.
         reaction_time_s: T_r of that term (a tick, the servo).
     """
 
@@ -50,8 +53,8 @@ class PauseResume:
             return Decision.pause("no estimate")
         inflate = None
         if self.hand_approach:
-            reach = obs.hand_speed_mps * (self.reaction_time_s + obs.stopping_time_s)
-            inflate = np.full(3, reach)
+            v_h = approach_speed_mps(obs)
+            inflate = np.full(3, v_h * (self.reaction_time_s + obs.stopping_time_s))
         clearance = arm_robot_clearance_m(obs.arm, obs.robot_ahead, inflate)
         latch = self._latch.step(
             obs.t_s,
@@ -65,3 +68,16 @@ class PauseResume:
         if latch is Latch.HOLD:
             return Decision.pause(f"holding: arm {clearance * 1000:.0f} mm from the path")
         return Decision.go(f"clear by {clearance * 1000:.0f} mm")
+
+
+def approach_speed_mps(obs: Observation) -> float:
+    """The wrist's speed towards the nearest point of the robot's sweep ahead (>= 0); the
+    full speed when the observation has no velocity."""
+    assert obs.arm is not None
+    if obs.hand_velocity_mps is None:
+        return obs.hand_speed_mps
+    towards = nearest_point_on_segments(obs.arm.wrist_m, obs.robot_ahead) - obs.arm.wrist_m
+    norm = float(np.linalg.norm(towards))
+    if norm < 1e-9:
+        return obs.hand_speed_mps
+    return max(0.0, float(np.dot(obs.hand_velocity_mps, towards)) / norm)

@@ -149,3 +149,27 @@ def test_policy_specs_with_parameters_and_their_file_safe_labels():
     ]:
         with pytest.raises(ValueError, match=why):
             make_policy(bad)
+
+
+def test_oracle_counts_only_the_hands_approach_towards_the_robot():
+    import dataclasses
+
+    base = _obs(0.0, 0.10, hand_speed=1.0, stop_s=0.2)  # the post is at +x
+    away = dataclasses.replace(base, hand_velocity_mps=np.array([-1.0, 0.0, 0.0]))
+    along = dataclasses.replace(base, hand_velocity_mps=np.array([0.0, 1.0, 0.0]))
+    towards = dataclasses.replace(base, hand_velocity_mps=np.array([1.0, 0.0, 0.0]))
+    assert make_policy("oracle").decide(away).action is Action.GO
+    assert make_policy("oracle").decide(along).action is Action.GO
+    assert make_policy("oracle").decide(towards).action is Action.PAUSE
+
+
+def test_hand_speed_keeps_its_velocity():
+    from twin.hri.control import HandSpeed
+
+    h = HandSpeed()
+    for k in range(5):
+        speed = h.update(0.01 * k, np.array([0.02 * k, 0.0, 0.0]))
+    assert speed == pytest.approx(2.0)
+    np.testing.assert_allclose(h.velocity_mps, [2.0, 0.0, 0.0], atol=1e-9)
+    h.update(0.05, None)
+    np.testing.assert_array_equal(h.velocity_mps, np.zeros(3))

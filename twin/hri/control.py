@@ -83,10 +83,13 @@ class HandSpeed:
     def __init__(self, window_ticks: int = 20) -> None:
         self._t: deque[float] = deque(maxlen=window_ticks)
         self._p: deque[np.ndarray] = deque(maxlen=window_ticks)
+        #: The fitted velocity (m/s, (3,)) after the latest update; zeros until two positions.
+        self.velocity_mps = np.zeros(3)
 
     def reset(self) -> None:
         self._t.clear()
         self._p.clear()
+        self.velocity_mps = np.zeros(3)
 
     def update(self, t_s: float, wrist_m: np.ndarray | None) -> float:
         """Add the wrist at ``t_s`` (None: no estimate, the history is dropped); the speed
@@ -97,12 +100,13 @@ class HandSpeed:
         self._t.append(t_s)
         self._p.append(np.asarray(wrist_m, dtype=np.float64))
         if len(self._t) < 2:
+            self.velocity_mps = np.zeros(3)
             return 0.0
         t = np.asarray(self._t)
         t = t - t.mean()
         p = np.asarray(self._p)
-        velocity = (t @ (p - p.mean(axis=0))) / float(t @ t)
-        return float(np.linalg.norm(velocity))
+        self.velocity_mps = (t @ (p - p.mean(axis=0))) / float(t @ t)
+        return float(np.linalg.norm(self.velocity_mps))
 
 
 def observe(
@@ -115,6 +119,7 @@ def observe(
     sensor_ok: bool,
     arm_region_m: np.ndarray | None = None,
     hand_speed_mps: float = 0.0,
+    hand_velocity_mps: np.ndarray | None = None,
 ) -> Observation:
     """The observation ``policy`` gets at path time ``task.s``: the robot now, the path
     ahead, end-effector speed, stopping time, path phase and joint positions, and the arm
@@ -140,6 +145,7 @@ def observe(
         sensor_ok=sensor_ok,
         arm_region_m=arm_region_m,
         hand_speed_mps=hand_speed_mps,
+        hand_velocity_mps=hand_velocity_mps,
         path_phase=task.s / task.path.duration_s,
         robot_qpos=task.path.evaluate(task.s)[0],
     )
@@ -156,6 +162,7 @@ def decide(
     have_frame: bool = True,
     arm_region_m: np.ndarray | None = None,
     hand_speed_mps: float = 0.0,
+    hand_velocity_mps: np.ndarray | None = None,
 ) -> tuple[Decision, PauseReason | None]:
     """One control tick's decision under the fail-safe, and why it pauses (None: it does not).
 
@@ -171,12 +178,22 @@ def decide(
         arm_region_m: the estimate's calibrated region radii (elbow, wrist); zeros for the
             true pose, None when the estimator has none.
         hand_speed_mps: the wrist's recent speed (:class:`HandSpeed`).
+        hand_velocity_mps: its velocity (3,) (``HandSpeed.velocity_mps``), if known.
     """
     reason = fail_safe(policy, arm, sensor_ok, have_frame)
     if reason is not None:
         return Decision.pause(FAILSAFE_TEXT[reason]), reason
     obs = observe(
-        policy, sweep, task, t_s, arm, arm_error_m, sensor_ok, arm_region_m, hand_speed_mps
+        policy,
+        sweep,
+        task,
+        t_s,
+        arm,
+        arm_error_m,
+        sensor_ok,
+        arm_region_m,
+        hand_speed_mps,
+        hand_velocity_mps,
     )
     decision = policy.decide(obs)
     return decision, (PauseReason.POLICY if decision.action is Action.PAUSE else None)

@@ -159,6 +159,7 @@ class SimulatedRobot:
             have_frame,
             getattr(estimate, "region_m", None),
             speed,
+            self.hand_speed.velocity_mps,
         )
         apply_decision(self.task, decision)
         self.task.step(CONTROL_DT_S)

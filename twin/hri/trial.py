@@ -416,6 +416,7 @@ class TrialEpisode:
             self.sensor_ok,
             self._region,
             self._speed_mps,
+            self._hand_speed.velocity_mps,
         )
 
     def act(self) -> Decision:
@@ -442,6 +443,7 @@ class TrialEpisode:
                 True,
                 self._region,
                 self._speed_mps,
+                self._hand_speed.velocity_mps,
             )
         c2 = clock()
         apply_decision(task, decision)
