@@ -16,6 +16,7 @@ points from MyoArm's bone meshes (it wrote the XML; a test keeps both in agreeme
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,12 +84,12 @@ class FsrLayout:
         return np.array([i for i, s in enumerate(self.section) if s == section])
 
 
-def mesh_vertices(
+def mesh_geoms(
     model: mujoco.MjModel, data: mujoco.MjData, bodies: tuple[str, ...]
-) -> np.ndarray:
-    """World vertices of the mesh geoms of ``bodies`` at the current pose."""
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """World vertices (V, 3) and faces (F, 3) of each mesh geom of ``bodies`` at the
+    current pose."""
     ids = {model.body(b).id for b in bodies}
-    out = []
     for g in range(model.ngeom):
         if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or model.geom_bodyid[g] not in ids:
             continue
@@ -96,8 +97,17 @@ def mesh_vertices(
         v = model.mesh_vert[
             model.mesh_vertadr[mid] : model.mesh_vertadr[mid] + model.mesh_vertnum[mid]
         ]
-        out.append(v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g])
-    return np.concatenate(out)
+        f = model.mesh_face[
+            model.mesh_faceadr[mid] : model.mesh_faceadr[mid] + model.mesh_facenum[mid]
+        ]
+        yield v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g], f
+
+
+def mesh_vertices(
+    model: mujoco.MjModel, data: mujoco.MjData, bodies: tuple[str, ...]
+) -> np.ndarray:
+    """World vertices of the mesh geoms of ``bodies`` at the current pose."""
+    return np.concatenate([v for v, _ in mesh_geoms(model, data, bodies)])
 
 
 def _back_surface(verts: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ import numpy as np
 
 from twin.fmg.body import BodyState, MyoArmBody
 from twin.fmg.donning import Donning
-from twin.fmg.layout import FsrLayout, mesh_vertices
+from twin.fmg.layout import FsrLayout, mesh_geoms, mesh_vertices
 from twin.fmg.muscles import MuscleModel, MuscleState
 
 SIGMA_M = 0.025  # lateral reach of a muscle's pressure field at the skin
@@ -180,21 +180,7 @@ def compartment_base(name: str) -> str:
 
 def bone_triangles(model: mujoco.MjModel, data: mujoco.MjData, bodies: tuple[str, ...]):
     """World triangles (F, 3, 3) of the mesh geoms of ``bodies`` at the current pose."""
-    ids = {model.body(b).id for b in bodies}
-    out = []
-    for g in range(model.ngeom):
-        if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or model.geom_bodyid[g] not in ids:
-            continue
-        mid = model.geom_dataid[g]
-        v = model.mesh_vert[
-            model.mesh_vertadr[mid] : model.mesh_vertadr[mid] + model.mesh_vertnum[mid]
-        ]
-        f = model.mesh_face[
-            model.mesh_faceadr[mid] : model.mesh_faceadr[mid] + model.mesh_facenum[mid]
-        ]
-        w = v @ data.geom_xmat[g].reshape(3, 3).T + data.geom_xpos[g]
-        out.append(w[f])
-    return np.concatenate(out)
+    return np.concatenate([v[f] for v, f in mesh_geoms(model, data, bodies)])
 
 
 def segments_cross_bone(a: np.ndarray, b: np.ndarray, tri: np.ndarray) -> np.ndarray:
