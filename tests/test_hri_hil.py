@@ -278,7 +278,9 @@ def _trial_over_pty(tmp_path) -> None:
         description=desc,
     )
     with _emulate_npz(tmp_path, frames, 2000) as emu:
-        src = FramePacedSource(SerialSource(emu.path))
+        # Decisions, not liveness, are under test: a machine loaded by other jobs can starve
+        # the emulator for longer than the live default's 10 s give-up (seen once).
+        src = FramePacedSource(SerialSource(emu.path, give_up_s=120.0))
         try:
             live = runner.run(
                 cfg,
