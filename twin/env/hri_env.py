@@ -30,7 +30,7 @@ from twin.frames import ADC_MAX_COUNT, N_CHANNELS
 from twin.hri.batch import trial_seed
 from twin.hri.scenarios import SCENARIOS
 from twin.hri.sensing import estimate_stream_for
-from twin.hri.trial import MAX_TRIAL_S, TrialConfig, TrialEpisode, TrialResult, TrialRunner
+from twin.hri.trial import TrialConfig, TrialEpisode, TrialResult, TrialRunner
 from twin.scene.workstation import CONTROL_DT_S
 
 #: The raw-window option's length (samples), the shipped estimator's window.
@@ -168,11 +168,6 @@ class HriEnv(dm_env.Environment):
     def feature_names(self) -> tuple[str, ...]:
         """Names of the ``features`` entries."""
         return FEATURES
-
-    @property
-    def max_steps(self) -> int:
-        """Agent steps in the longest episode."""
-        return int(np.ceil(MAX_TRIAL_S / CONTROL_DT_S / self.ticks_per_step)) + 1
 
     @property
     def physics(self):
