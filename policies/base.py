@@ -142,3 +142,16 @@ class PauseLatch:
             self.paused_at_s = None
             return Latch.RESUME
         return Latch.HOLD
+
+
+def latch_decision(
+    latch: Latch, clearance_m: float, subject: str, where: str, clear_note: str = ""
+) -> Decision:
+    """The decision a pause/resume rule's latch gives: pause or hold with the clearance of
+    ``subject`` from ``where`` in the reason, else go ("clear by ...", plus ``clear_note``)."""
+    mm = f"{clearance_m * 1000:.0f} mm"
+    if latch is Latch.PAUSE:
+        return Decision.pause(f"{subject} {mm} from {where}")
+    if latch is Latch.HOLD:
+        return Decision.pause(f"holding: {subject} {mm} from {where}")
+    return Decision.go(f"clear by {mm}{clear_note}")

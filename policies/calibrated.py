@@ -27,8 +27,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from policies.base import Decision, Latch, Observation, PauseLatch
-from policies.geometry import PAPER_CLEARANCE_M, arm_robot_clearance_m
+from policies.base import Decision, Observation, PauseLatch, latch_decision
+from policies.geometry import PAPER_CLEARANCE_M, arm_robot_clearance_m, region_inflation_m
 
 
 @dataclass
@@ -79,10 +79,9 @@ class Calibrated:
         """
         if obs.arm_region_m is None:
             raise ValueError("the observation has no calibrated region")
-        elbow, wrist = (self.region_scale * float(r) for r in obs.arm_region_m)
+        region = region_inflation_m(self.region_scale * np.asarray(obs.arm_region_m, float))
         speed = float(np.clip(obs.hand_speed_mps, self.min_hand_speed_mps, self.max_hand_speed_mps))
         approach = speed * (self.reaction_time_s + obs.stopping_time_s)
-        region = np.array([elbow, max(elbow, wrist), wrist])
         return region + approach + self.robot_uncertainty_m
 
     def decide(self, obs: Observation) -> Decision:
@@ -98,8 +97,4 @@ class Calibrated:
             self.clearance_m + self.hysteresis_m,
             self.min_dwell_s,
         )
-        if latch is Latch.PAUSE:
-            return Decision.pause(f"inflated arm {clearance * 1000:.0f} mm from the sweep")
-        if latch is Latch.HOLD:
-            return Decision.pause(f"holding: inflated arm {clearance * 1000:.0f} mm from the sweep")
-        return Decision.go(f"clear by {clearance * 1000:.0f} mm (inflated)")
+        return latch_decision(latch, clearance, "inflated arm", "the sweep", " (inflated)")

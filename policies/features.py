@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from policies.base import Observation
-from policies.geometry import arm_robot_clearance_m
+from policies.geometry import arm_robot_clearance_m, region_inflation_m
 
 #: Clearances are clipped to this range (m); "no arm" reads as the far end.
 CLEARANCE_RANGE_M = (-0.5, 2.0)
@@ -60,10 +60,7 @@ def observation_features(obs: Observation) -> np.ndarray:
         out[0:3] = arm.elbow_m - arm.shoulder_m
         out[3:6] = arm.wrist_m - arm.shoulder_m
         out[6] = 1.0
-        inflate = None
-        if region is not None:
-            elbow, wrist = (float(r) for r in region)
-            inflate = np.array([elbow, max(elbow, wrist), wrist])
+        inflate = None if region is None else region_inflation_m(region)
         now = float(np.clip(arm_robot_clearance_m(arm, obs.robot_now, inflate), lo, hi))
         ahead = float(np.clip(arm_robot_clearance_m(arm, obs.robot_ahead, inflate), lo, hi))
     if region is not None:

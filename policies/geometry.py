@@ -156,6 +156,13 @@ def _min_capsule_distance(
     return best
 
 
+def region_inflation_m(region_m: np.ndarray) -> np.ndarray:
+    """Growth (m) of the upper-arm, forearm and hand capsules for the elbow and wrist region
+    radii (2,): the forearm spans both joints, so it takes the larger."""
+    elbow, wrist = (float(r) for r in region_m)
+    return np.array([elbow, max(elbow, wrist), wrist])
+
+
 def nearest_point_on_segments(point: np.ndarray, segments: np.ndarray) -> np.ndarray:
     """The point of segments (K, 2, 3) nearest to ``point`` (3,)."""
     a, b = segments[:, 0], segments[:, 1]

@@ -8,7 +8,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from policies.base import Decision, Latch, Observation, PauseLatch
+from policies.base import Decision, Observation, PauseLatch, latch_decision
 from policies.geometry import PAPER_CLEARANCE_M, arm_robot_clearance_m, nearest_point_on_segments
 
 
@@ -63,11 +63,7 @@ class PauseResume:
             self.clearance_m + self.hysteresis_m,
             self.min_dwell_s,
         )
-        if latch is Latch.PAUSE:
-            return Decision.pause(f"arm {clearance * 1000:.0f} mm from the path")
-        if latch is Latch.HOLD:
-            return Decision.pause(f"holding: arm {clearance * 1000:.0f} mm from the path")
-        return Decision.go(f"clear by {clearance * 1000:.0f} mm")
+        return latch_decision(latch, clearance, "arm", "the path")
 
 
 def approach_speed_mps(obs: Observation) -> float:

@@ -23,7 +23,7 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
-from policies.features import FEATURE_BOUND, FEATURES, N_FEATURES, observation_features
+from policies.features import FEATURE_BOUND, N_FEATURES, observation_features
 from policies.speed_action import ExternalSpeed
 from twin.env.reward import RewardConfig, tick_reward
 from twin.frames import ADC_MAX_COUNT, N_CHANNELS
@@ -139,7 +139,8 @@ class HriEnv(dm_env.Environment):
         self.last_result = episode.finish()
         completed = self.last_result.task_completed
         self._close_episode()
-        obs = self._last_obs if self._last_obs is not None else self._zeros()
+        obs = self._last_obs  # the last step's observation stands at the end
+        assert obs is not None  # reset() always observes
         if completed:
             return dm_env.termination(reward, obs)
         return dm_env.truncation(reward, obs)  # the trial's time ran out
@@ -163,11 +164,6 @@ class HriEnv(dm_env.Environment):
         self._close_episode()
 
     # --- for viewers and users ---------------------------------------------------------
-
-    @property
-    def feature_names(self) -> tuple[str, ...]:
-        """Names of the ``features`` entries."""
-        return FEATURES
 
     @property
     def physics(self):
@@ -207,9 +203,6 @@ class HriEnv(dm_env.Environment):
             obs["fsr_window"] = window
         self._last_obs = obs
         return obs
-
-    def _zeros(self) -> dict[str, np.ndarray]:
-        return {k: np.zeros(s.shape, s.dtype) for k, s in self.observation_spec().items()}
 
     def _close_episode(self) -> None:
         if self._episode is not None:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from twin.hri.report import PAPER_TABLE_IV
 from twin.io import atomic_path
 
 #: The specs swept by default: the paper's rule over its clearance, the calibrated rule
@@ -88,7 +89,15 @@ def plot_frontier(path: Path, points: list[dict], title: str = "") -> None:
                 xytext=(4, 3),
                 textcoords="offset points",
             )
-    ax.scatter([7.5], [87.0], marker="*", s=120, color="k", label="paper (Table IV, mean)")
+    paper = list(PAPER_TABLE_IV.values())
+    ax.scatter(
+        [100 * float(np.mean([p["missed_stop"] for p in paper]))],
+        [100 * float(np.mean([p["success"] for p in paper]))],
+        marker="*",
+        s=120,
+        color="k",
+        label="paper (Table IV, mean)",
+    )
     ax.set_xlabel("missed stops (% of trials)")
     ax.set_ylabel("success (% of trials)")
     ax.set_xlim(-2, 102)
