@@ -1,13 +1,14 @@
 """Soak: N trials with recordings in one worker; the worker's memory stays flat.
 
 Runs ``twin trials run --rerun`` in-process (the same ``run_batch`` and recorder), with one
-worker, and samples the resident memory of the worker process after every trial. Prints
+worker or more, and samples the resident memory of the largest worker process after every
+trial. Prints
 the RSS after trial 10, at the end and the largest seen, and whether the end and the
 largest are within +10 % of trial 10's (the goal of issue 20). Recording workers are
 replaced every ``RECORDING_WORKER_TASKS`` trials (rerun-sdk keeps about 6 MB per recording
 stream for the life of a process), so the figure measures that recycling.
 
-    python benchmarks/soak.py --trials 1000 --policy oracle --out /tmp/soak
+    python benchmarks/soak.py --trials 1000 --policy oracle --workers 2 --out /tmp/soak
 
 Figures: BENCHMARKS.md ``## Soak``.
 """
@@ -46,6 +47,9 @@ def main() -> None:
     parser.add_argument("--scenario", default="blocking")
     parser.add_argument("--policy", default="oracle")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--workers", type=int, default=1, help="Pool workers; the largest one's RSS is sampled."
+    )
     parser.add_argument("--out", type=Path, default=Path("/tmp/twin-soak"))
     parser.add_argument("--json", action="store_true", help="Print the result as JSON only.")
     args = parser.parse_args()
@@ -61,7 +65,7 @@ def main() -> None:
                 print(f"trial {done}/{total}: worker RSS {samples[-1][1]:.0f} MB", flush=True)
 
     spec = BatchSpec(args.scenario, args.trials, args.policy, args.seed, rerun=True)
-    run_batch(spec, args.out, workers=1, progress=progress, recorder=record_trial)
+    run_batch(spec, args.out, workers=args.workers, progress=progress, recorder=record_trial)
     wall_s = time.monotonic() - start
     at = dict(samples)
     ref = at.get(10, samples[0][1])
@@ -71,6 +75,7 @@ def main() -> None:
         "trials": args.trials,
         "policy": args.policy,
         "scenario": args.scenario,
+        "workers": args.workers,
         "recycle_every": RECORDING_WORKER_TASKS,
         "rss_mb_after_trial_10": round(ref, 1),
         "rss_mb_at_end": round(end, 1),

@@ -28,6 +28,16 @@ def speed_decision(scale: float, why: str = "") -> Decision:
     return Decision(Action.SLOW, s, f"{why}speed {s:.2f}".strip())
 
 
+def decision_scale(decision: Decision) -> float:
+    """A decision as a path-speed scale: 0 for a pause, 1 for go, the scale when it slows
+    (the inverse of :func:`speed_decision` up to its bands)."""
+    if decision.action is Action.PAUSE:
+        return 0.0
+    if decision.action is Action.SLOW:
+        return float(np.clip(decision.speed_scale, 0.0, 1.0))
+    return 1.0
+
+
 @dataclass
 class ExternalSpeed:
     """A policy that applies the speed scale its owner sets before each tick.

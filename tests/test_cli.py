@@ -258,3 +258,34 @@ def test_device_commands_print_json(tmp_path):
             )
         assert r.exit_code == 0, r.output
         assert json.loads(r.stdout)["wall_s"] >= 0.3
+
+
+def test_every_command_is_listed_in_the_lazy_table() -> None:
+    from twin.cli import COMMANDS as TABLE
+
+    assert {path.split()[0] for path in COMMANDS} == set(TABLE)
+
+
+@pytest.mark.parametrize("name", ["fmg", "dataset", "info", "scene", "replay", "mocap"])
+def test_a_light_command_does_not_import_torch(name: str) -> None:
+    """`twin NAME` imports only NAME's stage, so refusing a bad argument is quick (issue 20)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from twin.cli import build_app\n"
+        f"build_app({name!r})\n"
+        "heavy = ('torch', 'twin.estimation.cli', 'twin.hri.cli')\n"
+        "print(sorted(m for m in heavy if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"
+
+
+def test_one_registered_command_keeps_its_name_on_the_command_line() -> None:
+    from twin.cli import build_app
+
+    result = runner.invoke(build_app("scene"), ["scene", "--help"])
+    assert result.exit_code == 0, result.output
+    assert "render" in result.output

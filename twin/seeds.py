@@ -39,6 +39,8 @@ STREAMS: dict[str, str] = {
     "sessions_table": "the session subsets of the sessions-count table",
     "faults": "the emulated device's fault schedule",
     "learn": "the batch seed of one `twin learn` training environment (its index)",
+    "dagger": "DAgger's teacher-or-student draws (round, environment)",
+    "dagger_fit": "the student's initial weights and minibatch order in one DAgger round",
 }
 
 #: Largest base seed: two 32-bit words.

@@ -10,20 +10,26 @@ import typer
 from twin import checks, seeds
 from twin.errors import TwinError
 
-ALGOS = ("ppo",)
+ALGOS = ("ppo", "dagger")
 
 
 def learn(
     out: Path = typer.Option(..., help="Folder for the actor, training log and curve."),
     steps: int = typer.Option(20_000, help="Environment steps (agent actions) in all."),
     seed: int = typer.Option(0, help="Seed of the network, the sampling and the people."),
-    algo: str = typer.Option("ppo", help=f"Algorithm: {', '.join(ALGOS)}."),
+    algo: str = typer.Option(
+        "ppo",
+        help=f"Algorithm: {', '.join(ALGOS)} (dagger: imitate the oracle from the estimate).",
+    ),
     envs: int = typer.Option(2, help="Environment processes."),
     checkpoint: str = typer.Option("default", help="The estimator the environments run."),
     ticks_per_step: int = typer.Option(5, help="Control ticks (10 ms) per agent step."),
     progress: bool = typer.Option(True, help="Show a progress bar."),
     max_wall_s: float | None = typer.Option(
         None, "--seconds", help="Stop after this many wall seconds (the actor so far is kept)."
+    ),
+    pause_weight: float = typer.Option(
+        4.0, help="dagger: loss weight of the oracle's pauses relative to its goes."
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:
@@ -36,9 +42,27 @@ def learn(
     checks.count(ticks_per_step, "--ticks-per-step", minimum=1)
     if max_wall_s is not None:
         checks.positive(max_wall_s, "--seconds")
-    from twin.env.learn import learn as run_learn
+    checks.positive(pause_weight, "--pause-weight")
+    if algo == "dagger":
+        from twin.env.dagger import DaggerConfig, learn_dagger
 
-    summary = run_learn(out, steps, seed, envs, checkpoint, ticks_per_step, progress, max_wall_s)
+        summary = learn_dagger(
+            out,
+            steps,
+            seed,
+            envs,
+            checkpoint,
+            ticks_per_step,
+            progress,
+            max_wall_s,
+            DaggerConfig(pause_weight=pause_weight),
+        )
+    else:
+        from twin.env.learn import learn as run_learn
+
+        summary = run_learn(
+            out, steps, seed, envs, checkpoint, ticks_per_step, progress, max_wall_s
+        )
     if as_json:
         typer.echo(json.dumps({"out": str(out), **summary}))
     else:

@@ -23,8 +23,9 @@ import dm_env
 import numpy as np
 from dm_env import specs
 
+from policies import make_policy
 from policies.features import FEATURE_BOUND, N_FEATURES, observation_features
-from policies.speed_action import ExternalSpeed
+from policies.speed_action import ExternalSpeed, decision_scale
 from twin.env.reward import RewardConfig, tick_reward
 from twin.frames import ADC_MAX_COUNT, N_CHANNELS
 from twin.hri.batch import trial_seed
@@ -49,6 +50,9 @@ class HriEnv(dm_env.Environment):
         reward: the reward weights.
         first_index: the first episode's trial index.
         runner: a trial runner to reuse (its workstation is built once, ~seconds).
+        teacher: a policy on the true pose (``oracle``) that decides beside the agent at
+            every tick; :attr:`teacher_scale` is its action for the current observation
+            (an expert to imitate; it never steers the robot, and the agent never sees it).
     """
 
     def __init__(
@@ -61,6 +65,7 @@ class HriEnv(dm_env.Environment):
         reward: RewardConfig | None = None,
         first_index: int = 0,
         runner: TrialRunner | None = None,
+        teacher: str | None = None,
     ) -> None:
         if scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}")
@@ -75,6 +80,7 @@ class HriEnv(dm_env.Environment):
         self.next_index = int(first_index)
         self.runner = runner if runner is not None else TrialRunner()
         self.policy = ExternalSpeed()
+        self.teacher = None if teacher is None else make_policy(teacher)
         self._episode: TrialEpisode | None = None
         self._window: deque[np.ndarray] = deque(maxlen=RAW_WINDOW)
         self._last_obs: dict[str, np.ndarray] | None = None
@@ -98,7 +104,9 @@ class HriEnv(dm_env.Environment):
         stream = estimate_stream_for(motion, self.config.seed, self.checkpoint)
         self.policy.reset()
         self._window.clear()
-        self._episode = self.runner.start(self.config, motion, stream, self.policy, description)
+        self._episode = self.runner.start(
+            self.config, motion, stream, self.policy, description, self.teacher
+        )
         while self._episode.in_preroll:
             self._sense()
             self._episode.act()
@@ -164,6 +172,19 @@ class HriEnv(dm_env.Environment):
         self._close_episode()
 
     # --- for viewers and users ---------------------------------------------------------
+
+    @property
+    def teacher_scale(self) -> float:
+        """The teacher's path-speed scale for the current observation: 0 pause, 1 go, the
+        scale when it slows.
+
+        Raises:
+            RuntimeError: no teacher, or no episode running.
+        """
+        episode = self._episode
+        if self.teacher is None or episode is None or episode.teacher_decision is None:
+            raise RuntimeError("teacher_scale needs a teacher and a running episode")
+        return decision_scale(episode.teacher_decision)
 
     @property
     def physics(self):

@@ -188,12 +188,16 @@ def plot_curve(path: Path, episodes: list[dict], summary: dict) -> None:
         for outcome in ("success", "missed_stop", "unnecessary_stop"):
             hit = np.array([e["outcome"] == outcome for e in episodes], float)
             ax_o.plot(xk, np.convolve(hit, np.ones(k) / k, mode="valid"), label=outcome)
+    else:
+        ax_r.text(0.5, 0.5, "no episode finished", ha="center", transform=ax_r.transAxes)
     ax_r.set_ylabel("return")
-    ax_r.legend()
     ax_o.set_ylabel("share (running mean)")
     ax_o.set_xlabel("environment steps")
-    ax_o.legend()
-    fig.suptitle(f"PPO on twin/Hri-v0, seed {summary['seed']}, {summary['steps']} steps")
+    if episodes:
+        ax_r.legend()
+        ax_o.legend()
+    algo = str(summary.get("algo", "ppo")).upper()
+    fig.suptitle(f"{algo} on twin/Hri-v0, seed {summary['seed']}, {summary['steps']} steps")
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp)

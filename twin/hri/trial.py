@@ -252,10 +252,11 @@ class TrialRunner:
         estimates: EstimateStream | None = None,
         policy: Policy | None = None,
         description: str = "",
+        teacher: Policy | None = None,
     ) -> TrialEpisode:
         """A trial at its first tick, to be stepped (:class:`TrialEpisode`); arguments as
-        :meth:`run`'s."""
-        return TrialEpisode(self, config, motion, estimates, policy, description)
+        :meth:`run`'s, and ``teacher`` as the episode's."""
+        return TrialEpisode(self, config, motion, estimates, policy, description, teacher)
 
 
 @dataclass(frozen=True)
@@ -292,6 +293,7 @@ class TrialEpisode:
         estimates: EstimateStream | None = None,
         policy: Policy | None = None,
         description: str = "",
+        teacher: Policy | None = None,
     ) -> None:
         self._t0 = time.perf_counter()
         if motion is None:
@@ -349,6 +351,16 @@ class TrialEpisode:
         self._region: np.ndarray | None = None
         self._error_m = 0.0
         self._speed_mps = 0.0
+        #: A policy on the true pose that decides beside the acting one (an expert to
+        #: imitate, :mod:`twin.env.dagger`); its decision never steers the robot.
+        self.teacher = teacher
+        if teacher is not None:
+            if not teacher.uses_ground_truth:
+                raise ValueError(f"teacher {teacher.name!r} must decide on the true pose")
+            teacher.reset()
+        self._teacher_hand_speed = HandSpeed()
+        #: The teacher's decision at the latest sensed tick (None: no teacher, or pre-roll).
+        self.teacher_decision: Decision | None = None
         self._blas = contextlib.ExitStack()
         self._blas.enter_context(single_blas_thread())
 
@@ -396,10 +408,35 @@ class TrialEpisode:
             self._error_m = 0.0 if self.estimates is None else self.estimates.wrist_error_m
         wrist = self._arm.wrist_m if self._arm is not None else None
         self._speed_mps = self._hand_speed.update(sim.t_s, wrist)
+        if self.teacher is not None:
+            self.teacher_decision = self._teach()
         self.estimate, self.sensor_ok, self._counts = est, sensor_ok, counts
         self._sensed = True
         self._stage["stream"] += c1 - c0
         self._stage["policy"] += time.perf_counter() - c1
+
+    def _teach(self) -> Decision | None:
+        """The teacher's decision on the true arm at this tick (None in the pre-roll, where
+        the robot is held whatever anyone decides)."""
+        assert self.teacher is not None
+        arm_now, sim = self._arm_now, self.sim
+        speed = self._teacher_hand_speed.update(sim.t_s, arm_now[2])
+        if self.in_preroll:
+            return None
+        decision, _ = decide(
+            self.teacher,
+            self.runner.sweep,
+            self.task,
+            sim.t_s,
+            ArmPoints(arm_now[0], arm_now[1], arm_now[2]),
+            0.0,
+            True,
+            True,
+            self._truth_region,
+            speed,
+            self._teacher_hand_speed.velocity_mps,
+        )
+        return decision
 
     def observation(self) -> Observation:
         """What the policy sees at this tick (after :meth:`sense`), whether or not the
