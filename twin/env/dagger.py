@@ -87,12 +87,13 @@ def _worker_env(scenario: str, batch_seed: int, checkpoint: str, ticks: int, tea
     return _ENVS[key]
 
 
-def _student(layers: list | None, mean: np.ndarray | None, var: np.ndarray | None):
-    if layers is None:
+def _student(weights: tuple | None):
+    """The student as a policy from (layers, mean, var); None before the first fit."""
+    if weights is None:
         return None
     from policies.learned import Learned
 
-    assert mean is not None and var is not None
+    layers, mean, var = weights
     return Learned(layers=layers, obs_mean=mean, obs_var=var)
 
 
@@ -114,7 +115,7 @@ def collect(job: dict[str, Any]) -> dict[str, Any]:
     env = _worker_env(
         job["scenario"], job["batch_seed"], job["checkpoint"], job["ticks_per_step"], job["teacher"]
     )
-    student = _student(*job["student"]) if job["student"] is not None else None
+    student = _student(job["student"])
     env.next_index = job["first_index"]  # the stream's people, never one twice
     rng = np.random.default_rng(job["rng_seed"])
     features: list[np.ndarray] = []
