@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from policies.features import N_FEATURES
 from twin import seeds
 
 #: The student's hidden layers (tanh), as PPO's actor.
@@ -151,17 +152,11 @@ def collect(job: dict[str, Any]) -> dict[str, Any]:
                 }
             )
     return {
-        "features": np.asarray(features, np.float32).reshape(-1, _n_features()),
+        "features": np.asarray(features, np.float32).reshape(-1, N_FEATURES),
         "labels": np.asarray(labels, np.float32),
         "episodes": episodes,
         "started": started,
     }
-
-
-def _n_features() -> int:
-    from policies.features import N_FEATURES
-
-    return N_FEATURES
 
 
 # --- the driver -------------------------------------------------------------------------
