@@ -8,7 +8,13 @@ from typer.testing import CliRunner
 
 from twin.cli import app
 from twin.errors import TwinError
-from twin.hri.batch import BatchSpec, run_batch, trial_path, trial_seed
+from twin.hri.batch import (
+    BatchSpec,
+    estimator_driven_first,
+    run_batch,
+    trial_path,
+    trial_seed,
+)
 
 
 def test_trial_seed_depends_on_scenario_and_index_not_policy():
@@ -19,6 +25,22 @@ def test_trial_seed_depends_on_scenario_and_index_not_policy():
         BatchSpec("natural", 2, "oracle", 5).configs()[1].seed
         == BatchSpec("natural", 2, "none", 5).configs()[1].seed
     )
+
+
+def test_estimator_driven_trials_are_started_first_each_group_in_order():
+    specs = [BatchSpec("blocking", 2, p, 0) for p in ("oracle", "pause_resume", "none", "ssm")]
+    jobs = [(c, s) for s in specs for c in s.configs()]
+    order = [c.trial_id for c, _ in estimator_driven_first(jobs)]
+    assert order == [
+        "blocking-pause_resume-0000",
+        "blocking-pause_resume-0001",
+        "blocking-ssm-0000",
+        "blocking-ssm-0001",
+        "blocking-oracle-0000",
+        "blocking-oracle-0001",
+        "blocking-none-0000",
+        "blocking-none-0001",
+    ]
 
 
 def test_interrupted_batch_resumes_without_redoing(tmp_path):

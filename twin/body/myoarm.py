@@ -12,11 +12,14 @@ their right is -X. The workstation rotates the human so that they face +X of the
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree
 
 import mujoco
 import numpy as np
@@ -121,6 +124,59 @@ def _myoarm_template() -> mujoco.MjSpec:
 def myoarm_spec() -> mujoco.MjSpec:
     """A fresh copy of myo-sim's MyoArm spec (parsed once per process: parsing takes seconds)."""
     return _myoarm_template().copy()
+
+
+#: The XML sections :func:`without_muscles` removes whole: the muscles and their tendons.
+_MUSCLE_SECTIONS = ("actuator", "tendon")
+
+
+@contextmanager
+def _full_xml_precision() -> Iterator[None]:
+    """MuJoCo's XML writer at 17 significant digits (6 by default), so that a spec's XML
+    round trip gives back every double. The setting is not in the Python bindings, so it
+    is reached in the loaded MuJoCo library."""
+    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco*"))
+    lib = ctypes.CDLL(str(libs[0])) if libs else None
+    get = getattr(lib, "_mjPRIVATE__get_xml_precision", None)
+    set_ = getattr(lib, "_mjPRIVATE__set_xml_precision", None)
+    if get is None or set_ is None:  # pragma: no cover - both are in the pinned mujoco 4.0
+        raise RuntimeError(
+            f"mujoco {mujoco.__version__}: no XML precision setting in its library "
+            f"({libs[0] if libs else 'libmujoco* not found'})"
+        )
+    before = get()
+    set_(17)
+    try:
+        yield
+    finally:
+        set_(before)
+
+
+def without_muscles(spec: mujoco.MjSpec) -> mujoco.MjSpec:
+    """A copy of a MyoArm spec without its muscles, tendons, sites and contact pairs (the
+    body tree, geoms, joints, equalities and contact excludes stay).
+
+    Done on the spec's XML: ``MjSpec.delete`` takes ~10 ms an element here, and MyoArm has
+    1,169 sites, so deleting them one by one took 10-20 s of every scene build.
+    """
+    with _full_xml_precision():
+        root = ElementTree.fromstring(spec.to_xml())
+    for tag in _MUSCLE_SECTIONS:
+        for section in root.findall(tag):
+            root.remove(section)
+    for contact in root.findall("contact"):
+        for pair in contact.findall("pair"):
+            contact.remove(pair)
+    worldbody = root.find("worldbody")
+    if worldbody is not None:
+        for parent in worldbody.iter():
+            for site in parent.findall("site"):
+                parent.remove(site)
+    with _without_empty_prefix_warning():
+        stripped = mujoco.MjSpec.from_string(ElementTree.tostring(root, encoding="unicode"))
+    # The XML writer drops ``balanceinertia``.
+    stripped.compiler.balanceinertia = spec.compiler.balanceinertia
+    return stripped
 
 
 def strip_room(spec: mujoco.MjSpec) -> mujoco.MjSpec:

@@ -241,7 +241,7 @@ def run_batches(
             _check_resume(meta_path, meta)
         atomic_write_json(meta_path, meta)
         jobs += [(c, spec) for c in spec.configs()]
-    todo = [(c, s) for c, s in jobs if not finished(out_dir, c)]
+    todo = estimator_driven_first([(c, s) for c, s in jobs if not finished(out_dir, c)])
     if todo:
         _check_inputs({s for _, s in todo}, backend)
     total, done = len(jobs), len(jobs) - len(todo)
@@ -270,6 +270,16 @@ def run_batches(
         max_tasks_per_child=recycle,
     )
     return [json.loads(trial_path(out_dir, c).read_text()) for c, _ in jobs]
+
+
+def estimator_driven_first(
+    jobs: list[tuple[TrialConfig, BatchSpec]],
+) -> list[tuple[TrialConfig, BatchSpec]]:
+    """``jobs`` with the estimator-driven trials first, each group in its own order: they
+    take about three times as long as the others, and started first they leave the short
+    ones to fill the workers' last minutes."""
+    estimated = {s.policy: make_policy(s.policy).uses_estimate for _, s in jobs}
+    return sorted(jobs, key=lambda job: not estimated[job[1].policy])
 
 
 def _check_inputs(specs: set[BatchSpec], backend: str) -> None:

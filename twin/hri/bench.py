@@ -24,9 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from policies import make_policy
-from policies.geometry import ArmPoints, arm_robot_clearance_m
 from twin.hri.batch import trial_seed
-from twin.hri.sensing import SourceEstimateStream, _device, _estimator, trial_frames
+from twin.hri.sensing import SourceEstimateStream, _estimator, trial_frames
 from twin.hri.trial import STAGES, TrialConfig, TrialResult, TrialRunner
 
 #: The two policy kinds: the oracle (true pose, no sensing) and the estimator-driven rule.
@@ -37,15 +36,31 @@ BENCH_POLICIES = ("oracle", "pause_resume")
 Recorder = Callable[[TrialResult, Path], Any]
 
 
-def _warm_up(checkpoint: str) -> None:
-    """Loads the device model and the estimator and compiles the geometry kernel, so that
-    the timed trials measure the loop, not one-off start-up."""
-    _device()
-    _estimator(checkpoint)
-    import numpy as np
+#: Ticks of each policy kind's trial stepped before the timing (pre-roll and a second).
+WARM_UP_TICKS = 250
 
-    p = np.zeros(3)
-    arm_robot_clearance_m(ArmPoints(p, p + 0.1, p + 0.2), np.ones((7, 2, 3)))
+
+def _warm_up(runner: TrialRunner, checkpoint: str, config: TrialConfig) -> None:
+    """Loads the device model and the estimator and steps each policy kind's trial for
+    :data:`WARM_UP_TICKS` ticks, so that every compiled kernel of the loop is loaded (or,
+    on a fresh checkout, compiled: seconds) and the timed trials measure the loop, not
+    one-off start-up."""
+    from twin.devices.source import SimulatedSource
+
+    motion, _ = runner.motion_for(config)
+    for name in BENCH_POLICIES:
+        policy = make_policy(name)
+        stream = None
+        if policy.uses_estimate:
+            stream = SourceEstimateStream(
+                SimulatedSource(trial_frames(motion, config.seed)), _estimator(checkpoint)
+            )
+        episode = runner.start(config, motion, stream, policy)
+        try:
+            for _ in range(WARM_UP_TICKS):
+                episode.step()
+        finally:
+            episode.close()
 
 
 def bench_trial(
@@ -78,7 +93,11 @@ def bench_trial(
     t0 = time.perf_counter()
     runner = runner if runner is not None else TrialRunner()
     build_s = time.perf_counter() - t0
-    _warm_up(checkpoint)
+    _warm_up(
+        runner,
+        checkpoint,
+        TrialConfig(scenario, index, trial_seed(seed, scenario, index), "oracle"),
+    )
     trials = []
     with tempfile.TemporaryDirectory() as scratch:
         tmp = Path(out) if out is not None else Path(scratch)

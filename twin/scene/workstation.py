@@ -98,9 +98,11 @@ def build_workstation_spec(
             geom.contype, geom.conaffinity = ROBOT_CONTYPE, ROBOT_CONAFFINITY
     spec.attach(panda, prefix=ROBOT_PREFIX, site=spec.site("robot_mount"))
 
-    arm = human_model.strip_room(human_model.load_myoarm_spec())
-    # MyoArm's own sites are its muscles' path points: kept only with the muscles.
-    arm_sites = {HUMAN_PREFIX + site.name for site in arm.sites}
+    arm = human_model.strip_room(human_model.myoarm_spec())
+    if not muscles:
+        # MyoArm's own sites are its muscles' path points: kept only with the muscles
+        # (their kinematics was a quarter of a step).
+        arm = human_model.without_muscles(arm)
     torso_in_arm = _myoarm_torso_offset(arm)
     quat = _yaw_quat(HUMAN_YAW_RAD)
     rot = np.zeros(9)
@@ -115,15 +117,6 @@ def build_workstation_spec(
         if body.name.startswith(HUMAN_PREFIX):
             body.gravcomp = 1.0
     if not muscles:
-        for element in [*spec.actuators, *spec.tendons]:
-            if element.name.startswith(HUMAN_PREFIX):
-                spec.delete(element)
-        for site in list(spec.sites):
-            if site.name in arm_sites:
-                spec.delete(site)  # kinematics of 1,169 unused sites was a quarter of a step
-        for pair in spec.pairs:
-            if pair.geomname1.startswith(HUMAN_PREFIX) and pair.geomname2.startswith(HUMAN_PREFIX):
-                spec.delete(pair)
         for eq in spec.equalities:
             if eq.name.startswith(HUMAN_PREFIX):
                 eq.active = False  # kept as data: the kinematic drive applies the couplings
