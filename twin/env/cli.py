@@ -29,7 +29,7 @@ def learn(
         None, "--seconds", help="Stop after this many wall seconds (the actor so far is kept)."
     ),
     pause_weight: float = typer.Option(
-        4.0, help="dagger: loss weight of the oracle's pauses relative to its goes."
+        8.0, help="dagger: loss weight of the oracle's pauses relative to its goes."
     ),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
 ) -> None:

@@ -57,7 +57,7 @@ class DaggerConfig:
     epochs: int = 8
     batch_size: int = 512
     learning_rate: float = 1e-3
-    pause_weight: float = 4.0
+    pause_weight: float = 8.0
     output_gain: float = 5.0
 
     def as_dict(self) -> dict[str, Any]:
