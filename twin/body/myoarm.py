@@ -169,7 +169,7 @@ def without_muscles(spec: mujoco.MjSpec) -> mujoco.MjSpec:
             contact.remove(pair)
     worldbody = root.find("worldbody")
     if worldbody is not None:
-        for parent in worldbody.iter():
+        for parent in list(worldbody.iter()):  # a snapshot: the loop removes elements
             for site in parent.findall("site"):
                 parent.remove(site)
     with _without_empty_prefix_warning():

@@ -25,7 +25,12 @@ from typing import Any
 
 from policies import make_policy
 from twin.hri.batch import trial_seed
-from twin.hri.sensing import SourceEstimateStream, _estimator, trial_frames
+from twin.hri.sensing import (
+    SourceEstimateStream,
+    _estimator,
+    estimate_stream_for,
+    trial_frames,
+)
 from twin.hri.trial import STAGES, TrialConfig, TrialResult, TrialRunner
 
 #: The two policy kinds: the oracle (true pose, no sensing) and the estimator-driven rule.
@@ -45,16 +50,12 @@ def _warm_up(runner: TrialRunner, checkpoint: str, config: TrialConfig) -> None:
     :data:`WARM_UP_TICKS` ticks, so that every compiled kernel of the loop is loaded (or,
     on a fresh checkout, compiled: seconds) and the timed trials measure the loop, not
     one-off start-up."""
-    from twin.devices.source import SimulatedSource
-
     motion, _ = runner.motion_for(config)
     for name in BENCH_POLICIES:
         policy = make_policy(name)
-        stream = None
-        if policy.uses_estimate:
-            stream = SourceEstimateStream(
-                SimulatedSource(trial_frames(motion, config.seed)), _estimator(checkpoint)
-            )
+        stream = (
+            estimate_stream_for(motion, config.seed, checkpoint) if policy.uses_estimate else None
+        )
         episode = runner.start(config, motion, stream, policy)
         try:
             for _ in range(WARM_UP_TICKS):

@@ -74,10 +74,10 @@ def build_workstation_spec(
     Args:
         muscles: keep MyoArm's 63 muscles and their tendons. The scene's human is driven
             kinematically, so its muscles never act there (the FMG model evaluates them on a
-            standalone MyoArm); ``False`` drops them, with their 1,169 path sites, the
-            girdle equalities and the arm's self-contact pairs, lifts the human's joint
-            limits and starts its kinematic trees asleep: about three times the
-            simulation speed (``benchmarks/scene.py``).
+            standalone MyoArm); ``False`` drops them, with their 1,169 path sites and the
+            arm's self-contact pairs, turns the girdle equalities off (kept as data), lifts
+            the human's joint limits and starts its kinematic trees asleep: about three
+            times the simulation speed (``benchmarks/scene.py``).
         attachments: what the human wears, added after MyoArm is placed (the FMG device's
             sites, for example); the scene itself knows nothing of them.
 
