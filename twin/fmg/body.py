@@ -7,6 +7,11 @@ tissue stages need: forward kinematics (body poses), tendon lengths and moment a
 dynamics (``mj_rne`` with the motion's accelerations). Joint velocities and accelerations
 come from the joint trajectory by central differences of the full (coupled) qpos.
 
+For the glenohumeral stability term of the force distribution, each muscle's line of action on
+the humerus is read from MuJoCo's wrapped tendon paths (``wrap_xpos``, tangent points on the
+wrapping surfaces included): the unit vector from the path's last point on the arm side of the
+shoulder to its first point on the girdle side.
+
 The state deliberately carries no joint centres and no labels: elbow and wrist positions
 relative to the shoulder are computed elsewhere (:mod:`twin.fmg.labels`) by
 :class:`~twin.body.kinematics.ArmKinematics` on its own model, never from this object.
@@ -17,11 +22,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
 from twin.body.motion import GIRDLE_OFFSET_JOINTS, GIRDLE_PHANTOM_JOINTS, ArmMotion
 from twin.body.myoarm import MyoArm
 from twin.body.rhythm import plane_factor
+
+#: The first body of the arm side of the glenohumeral joint (its subtree moves with the humerus).
+HUMERUS_ROOT_BODY = "humphant_r"
 
 
 @dataclass
@@ -44,6 +53,8 @@ class BodyState:
         xanchor: joint anchors in the world (m), (T, njnt, 3).
         xaxis: joint axes in the world, (T, njnt, 3).
         co_contraction: antagonist co-contraction drive in [0, 1], (T,).
+        humerus_pull: unit line of action of each muscle's tension on the humerus where its
+            path crosses the glenohumeral joint (zero for muscles that do not), (T, nu, 3).
     """
 
     t_s: np.ndarray
@@ -60,6 +71,7 @@ class BodyState:
     xanchor: np.ndarray
     xaxis: np.ndarray
     co_contraction: np.ndarray
+    humerus_pull: np.ndarray
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -97,6 +109,34 @@ class MyoArmBody(MyoArm):
         self._val_idx = np.concatenate(
             [np.arange(a, a + n) for a, n in zip(self._rowadr, self._rownnz, strict=True)]
         )
+        self._init_crossing_tables()
+
+    def _init_crossing_tables(self) -> None:
+        """Per muscle: its tendon and, for each of its path sites in order, whether the site is
+        on the arm side of the glenohumeral joint; per geom, whether it is."""
+        m = self.model
+        root = m.body(HUMERUS_ROOT_BODY).id
+        arm_side = np.zeros(m.nbody, dtype=np.bool_)
+        for b in range(m.nbody):
+            c = b
+            while c > 0 and c != root:
+                c = int(m.body_parentid[c])
+            arm_side[b] = c == root
+        #: Bodies that move with the humerus (the glenohumeral joint's distal subtree).
+        self.arm_side_body = arm_side
+        self._tendon_of = m.actuator_trnid[:, 0].astype(np.int64)
+        sites = [
+            [
+                bool(arm_side[m.site_bodyid[m.wrap_objid[k]]])
+                for k in range(m.tendon_adr[t], m.tendon_adr[t] + m.tendon_num[t])
+                if m.wrap_type[k] == mujoco.mjtWrap.mjWRAP_SITE
+            ]
+            for t in self._tendon_of
+        ]
+        self._site_arm_side = np.zeros((m.nu, max(len(x) for x in sites)), dtype=np.bool_)
+        for j, x in enumerate(sites):
+            self._site_arm_side[j, : len(x)] = x
+        self._geom_arm_side = arm_side[m.geom_bodyid].astype(np.bool_)
 
     @property
     def n_independent(self) -> int:
@@ -166,11 +206,15 @@ class MyoArmBody(MyoArm):
         xmat = np.empty((n, m.nbody, 9))
         xanchor = np.empty((n, m.njnt, 3))
         xaxis = np.empty((n, m.njnt, 3))
+        pull = np.zeros((n, m.nu, 3))
         # Views bound once: the loop is MuJoCo-bound, keep Python's share small.
         q_v, v_v, a_v = d.qpos, d.qvel, d.qacc
         len_v, mom_v, xpos_v, xmat_v = d.actuator_length, d.actuator_moment, d.xpos, d.xmat
         kinematics, com_pos, tendon = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_tendon
         transmission, com_vel, rne_fn = mujoco.mj_transmission, mujoco.mj_comVel, mujoco.mj_rne
+        wrap_xpos, wrap_obj = d.wrap_xpos.reshape(-1, 3), d.wrap_obj.reshape(-1)
+        wrapadr, wrapnum = d.ten_wrapadr, d.ten_wrapnum
+        tendon_of, site_side, geom_side = self._tendon_of, self._site_arm_side, self._geom_arm_side
         for k in range(n):
             q_v[:] = qpos[k]
             v_v[:] = qvel[k]
@@ -187,6 +231,9 @@ class MyoArmBody(MyoArm):
             xmat[k] = xmat_v
             xanchor[k] = d.xanchor
             xaxis[k] = d.xaxis
+            _humerus_pulls(
+                wrap_xpos, wrap_obj, wrapadr, wrapnum, tendon_of, site_side, geom_side, pull[k]
+            )
         if not np.array_equal(d.moment_colind[: self._nnz], self._colind[: self._nnz]):
             raise RuntimeError("MyoArm's moment-arm sparsity changed during the motion")
         moment = np.zeros((n, m.nu, m.nv))
@@ -206,4 +253,44 @@ class MyoArmBody(MyoArm):
             xanchor=xanchor,
             xaxis=xaxis,
             co_contraction=np.asarray(cc, dtype=float).copy(),
+            humerus_pull=pull,
         )
+
+
+@numba.njit(cache=True)
+def _humerus_pulls(
+    wrap_xpos: np.ndarray,
+    wrap_obj: np.ndarray,
+    wrapadr: np.ndarray,
+    wrapnum: np.ndarray,
+    tendon_of: np.ndarray,
+    site_arm_side: np.ndarray,
+    geom_arm_side: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Unit pull of each muscle on the humerus at its path's glenohumeral crossing (in ``out``).
+
+    A tendon's path points (``wrap_xpos`` from ``wrapadr[t]``, ``wrapnum[t]`` of them) are its
+    sites in order with two tangent points for every wrapping geom in contact; ``wrap_obj`` is
+    -1 for a site and the geom id for a tangent point, so the k-th site point is the tendon's
+    k-th site. The pull is along the first segment that joins the arm side to the girdle
+    side, from its arm-side end towards the other.
+    """
+    for j in range(len(tendon_of)):
+        t = tendon_of[j]
+        adr, num = wrapadr[t], wrapnum[t]
+        site_k = 0
+        prev_side = False
+        for p in range(num):
+            obj = wrap_obj[adr + p]
+            if obj < 0:
+                side = site_arm_side[j, site_k]
+                site_k += 1
+            else:
+                side = geom_arm_side[obj]
+            if p > 0 and side != prev_side:
+                a, b = (p - 1, p) if prev_side else (p, p - 1)  # a on the arm side
+                v = wrap_xpos[adr + b] - wrap_xpos[adr + a]
+                out[j] = v / max(np.sqrt((v * v).sum()), 1e-12)
+                break
+            prev_side = side

@@ -15,6 +15,13 @@ the torque term keeps the net moments; a co-contraction input therefore raises t
 antagonist activation without moving the arm. The bounds are handled by a batched
 active-set iteration (solve, clamp the muscles that left the box, re-solve with them fixed).
 
+Glenohumeral stability (after Dickerson, Chaffin & Hughes 2007 and Steenbrink et al. 2009,
+who constrain the joint reaction to point into the glenoid): the humeral head stays seated
+only while the load it puts on the glenoid points into the fossa, which is the rotator cuff's
+work. The load on the glenoid ``J = sum_j F_j u_j + M g`` (u_j each muscle's line of action on
+the humerus, M the arm's mass) must lie in a pyramid around the fossa's inward normal; its
+four faces are linear in the activations and join the active set as inequality rows.
+
 MyoArm has no trapezius. Two proxy muscles (upper and middle trapezius) get straight-line
 paths between fixed anatomical points on the torso and the clavicle/scapula (their lengths
 follow the girdle kinematics). Their activations meet a share of the girdle's own torque
@@ -33,6 +40,7 @@ import numpy as np
 
 from twin.body.myoarm import ARM_JOINTS
 from twin.fmg.body import BodyState, MyoArmBody
+from twin.fmg.layout import mesh_vertices
 
 #: Resting muscle tone (fraction of maximal activation); Basmajian & De Luca (1985) report
 #: near-silent EMG at rest, a few percent of MVC is the usual floor in musculoskeletal models.
@@ -42,6 +50,18 @@ CO_CONTRACTION_LEVEL = 0.35
 #: Weight of the torque residual against activation deviations, 1/(N m)^2.
 TORQUE_WEIGHT = 100.0
 ACTIVE_SET_ITERATIONS = 5
+#: Glenohumeral stability ratios (shear the fossa holds per unit compression) along its
+#: anterior-posterior and superior-inferior axes: concavity-compression measurements give
+#: about 0.3-0.5 and 0.5-0.6 (Lippitt et al. 1993, J Shoulder Elbow Surg 2:27; Halder et al.
+#: 2001, J Orthop Res 19:206).
+GLENOID_STABILITY_RATIO = (0.4, 0.6)
+#: Weight (N^-2) of a violated stability row once it joins the balance as an equality.
+GH_STABILITY_WEIGHT = 1e-2
+#: Glenoid fossa on MyoArm's scapula mesh: its vertices within this distance of the
+#: glenohumeral centre and at least GLENOID_MEDIAL_M medial of it (the acromion and coracoid,
+#: above the head, are excluded by the second test).
+GLENOID_RADIUS_M = 0.040
+GLENOID_MEDIAL_M = 0.010
 
 #: Proxy muscles MyoArm lacks: name -> (origin body, origin point in MyoArm's world at qpos0,
 #: insertion body, insertion point at qpos0, max isometric force N). Points from the MyoArm
@@ -228,37 +248,78 @@ class MuscleState:
 
 
 def solve_activations(
-    A: np.ndarray, b: np.ndarray, a0: np.ndarray, iterations: int = ACTIVE_SET_ITERATIONS
+    A: np.ndarray,
+    b: np.ndarray,
+    a0: np.ndarray,
+    G: np.ndarray | None = None,
+    h: np.ndarray | None = None,
+    iterations: int = ACTIVE_SET_ITERATIONS,
 ) -> np.ndarray:
-    """Batched bounded least-norm solve of ``min |a-a0|^2 + w|Aa-b|^2``, ``0<=a<=1``.
+    """Batched bounded least-norm solve of ``min |a-a0|^2 + w|Aa-b|^2``, ``0<=a<=1``, ``Ga<=h``.
+
+    An active-set iteration: solve, then clamp the muscles that left [0, 1] and turn the
+    violated inequality rows into equalities (weighted like the rows of A), re-solve.
 
     Args:
         A: (T, n, nu) activation-to-torque maps.
         b: (T, n) torques to reach.
         a0: (T, nu) prior activations.
-        iterations: active-set passes (each clamps the muscles that left [0, 1]).
+        G: (T, m, nu) inequality rows (none when omitted).
+        h: (T, m) their bounds.
+        iterations: active-set passes.
     """
-    t, n, nu = A.shape
-    eye = np.eye(n) / TORQUE_WEIGHT
+    t, _, nu = A.shape
+    if G is None or h is None:
+        G, h = np.zeros((t, 0, nu)), np.zeros((t, 0))
+    A = np.concatenate([A, G], axis=1)
+    b = np.concatenate([b, h], axis=1)
+    n_eq, n_all = A.shape[1] - G.shape[1], A.shape[1]
+    eye = np.eye(n_all) / TORQUE_WEIGHT
     a = a0.copy()
     fixed_val = np.zeros((t, nu))
     free = np.ones((t, nu), dtype=bool)
+    row_on = np.zeros((t, n_all), dtype=bool)
+    row_on[:, :n_eq] = True
     todo = np.arange(t)  # frames whose active set is still changing
     for _ in range(iterations):
-        Af = A[todo] * free[todo, None, :]
+        Af = A[todo] * free[todo, None, :] * row_on[todo, :, None]
         base = np.where(free[todo], a0[todo], fixed_val[todo])
-        r = b[todo, :, None] - A[todo] @ base[..., None]
-        y = np.linalg.solve(Af @ Af.transpose(0, 2, 1) + eye, r)
+        r = (b[todo] - (A[todo] @ base[..., None])[..., 0]) * row_on[todo]
+        y = np.linalg.solve(Af @ Af.transpose(0, 2, 1) + eye, r[..., None])
         a_t = base + (Af.transpose(0, 2, 1) @ y)[..., 0]
         a[todo] = a_t
         low, high = free[todo] & (a_t < 0.0), free[todo] & (a_t > 1.0)
-        changed = (low | high).any(axis=1)
+        violated = ~row_on[todo] & ((A[todo] @ np.clip(a_t, 0, 1)[..., None])[..., 0] > b[todo])
+        changed = (low | high).any(axis=1) | violated.any(axis=1)
         if not changed.any():
             break
         fixed_val[todo] = np.where(low, 0.0, np.where(high, 1.0, fixed_val[todo]))
         free[todo] &= ~(low | high)
+        row_on[todo] |= violated
         todo = todo[changed]
     return np.clip(a, 0.0, 1.0)
+
+
+def glenoid_normal_local(body: MyoArmBody) -> np.ndarray:
+    """Unit normal of the glenoid fossa (from the fossa towards the humeral head), scapula frame.
+
+    The direction from the centroid of the fossa's mesh vertices to the glenohumeral centre at
+    MyoArm's reference pose: about 25 degrees anterior of lateral, the scapular plane's
+    orientation (its ~30 degree anteversion on the thorax, e.g. Ludewig et al. 2009).
+    """
+    m, d = body.model, body.data
+    d.qpos[:] = body.full_qpos(m.qpos0[body.arm_qpos_adr])
+    mujoco.mj_kinematics(m, d)
+    centre = d.xanchor[m.joint("shoulder_elv_r").id].copy()
+    v = mesh_vertices(m, d, ("scapula_r",))
+    rel = v - centre
+    # MyoArm's world: x points to the left, so a right shoulder's medial side is +x.
+    fossa = v[(np.linalg.norm(rel, axis=1) < GLENOID_RADIUS_M) & (rel[:, 0] > GLENOID_MEDIAL_M)]
+    if len(fossa) < 10:
+        raise RuntimeError(f"found {len(fossa)} glenoid vertices on the scapula mesh, need >= 10")
+    n = centre - fossa.mean(axis=0)
+    scap = m.body("scapula_r").id
+    return d.xmat[scap].reshape(3, 3).T @ (n / np.linalg.norm(n))
 
 
 class MuscleModel:
@@ -306,6 +367,17 @@ class MuscleModel:
             ]
         )
         self.proxy_rest_length = self.proxy_lengths(ref)[0]
+        #: Glenohumeral stability: the fossa's normal (scapula frame) and the arm's weight.
+        self.scapula_body = m.body("scapula_r").id
+        n = glenoid_normal_local(body)
+        # Fossa axes at the reference pose: anterior-posterior horizontal, the other along it.
+        up = ref.xmat[0, self.scapula_body].T @ np.array([0.0, 0.0, 1.0])
+        e_ap = np.cross(n, up)
+        e_ap /= np.linalg.norm(e_ap)
+        self.glenoid_axes_local = np.stack([n, e_ap, np.cross(n, e_ap)], axis=1)
+        self.arm_weight_n = (
+            m.body_mass[body.arm_side_body].sum() * m.opt.gravity
+        )  # (3,), world frame
         #: Girdle joints (ids, dof addresses) and, per proxy, which of them move its insertion.
         self.girdle_jnt = np.array([m.joint(j).id for j in GIRDLE_JOINTS])
         self.girdle_dof = m.jnt_dofadr[self.girdle_jnt]
@@ -317,6 +389,37 @@ class MuscleModel:
                 chain.add(b)
                 b = int(m.body_parentid[b])
             self.proxy_moves[k] = [m.jnt_bodyid[j] in chain for j in self.girdle_jnt]
+
+    def glenoid_frame(self, state: BodyState) -> tuple[np.ndarray, np.ndarray]:
+        """Glenoid normal (T, 3) and its anterior-posterior and superior-inferior axes (T, 3, 2)."""
+        frame = state.xmat[:, self.scapula_body] @ self.glenoid_axes_local
+        return frame[:, :, 0], frame[:, :, 1:]
+
+    def stability_rows(
+        self, state: BodyState, gain: np.ndarray, passive: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Glenohumeral stability as inequality rows ``G a <= h`` (T, 4, nu), (T, 4).
+
+        The load on the glenoid ``J = U^T (gain a + passive) + M g`` (quasi-static: the arm's
+        weight, not its inertia) must lie in a pyramid around the fossa's inward normal:
+        ``|e_k . J| <= mu_k (-n . J)`` along its anterior-posterior and superior-inferior axes.
+        """
+        n, tangents = self.glenoid_frame(state)
+        rows = []
+        for k, mu in enumerate(GLENOID_STABILITY_RATIO):
+            for sign in (1.0, -1.0):
+                rows.append(sign * tangents[:, :, k] + mu * n)
+        c = np.stack(rows, axis=1)  # (T, 4, 3): c . J <= 0
+        c_u = np.einsum("tki,tji->tkj", c, state.humerus_pull)
+        G = c_u * gain[:, None, :]
+        h = -(np.einsum("tkj,tj->tk", c_u, passive) + c @ self.arm_weight_n)
+        return G, h
+
+    def glenoid_load(self, state: BodyState, force_n: np.ndarray) -> np.ndarray:
+        """Load the arm puts on the glenoid (N), (T, 3): ``sum_j F_j u_j + M g``."""
+        return np.einsum("tj,tji->ti", force_n[:, : self.n_myo], state.humerus_pull) + (
+            self.arm_weight_n
+        )
 
     def proxy_points(self, state: BodyState) -> np.ndarray:
         """World points (T, n_proxy, 2, 3) of the proxies' origins and insertions."""
@@ -375,8 +478,10 @@ class MuscleModel:
         R_ind = C_T @ state.moment.transpose(0, 2, 1)
         b = (C_T @ state.qfrc_required[..., None])[..., 0] + (R_ind @ passive[..., None])[..., 0]
         A = -R_ind * gain[:, None, :]
+        G, h = self.stability_rows(state, gain, passive)
+        scale = np.sqrt(GH_STABILITY_WEIGHT / TORQUE_WEIGHT)
         a0 = TONE + state.co_contraction[:, None] * self.cc_level[None, :]
-        a = solve_activations(A, b, a0)
+        a = solve_activations(A, b, a0, scale * G, scale * h)
         residual = np.linalg.norm((A @ a[..., None])[..., 0] - b, axis=1)
         force = a * gain + passive
 
