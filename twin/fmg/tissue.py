@@ -61,6 +61,12 @@ K_HOLDER_N_PER_M = {"harness_back": 100.0, "shoulder_strap": 150.0, "arm_band": 
 #: Skin follows a girdle bone fully within BETA_NEAR_M of its surface, not at all beyond BETA_FAR_M.
 BETA_NEAR_M, BETA_FAR_M = 0.03, 0.06
 GIRDLE_BODIES = ("scapula_r", "clavicle_r")
+#: Share of the humerus's axial rotation that the upper-arm skin, and the band riding on it,
+#: follow: skin-mounted sensors on the upper arm capture about 50-80 % of humeral axial
+#: rotation (Cutti et al. 2005, Gait Posture 21:341; Hamming et al. 2012, J Biomech 45:1784).
+BAND_AXIAL_FOLLOW = 0.65
+#: The joint whose rotation the band lags, about its own axis (the humerus's long axis).
+HUMERAL_ROTATION_JOINT = "shoulder_rot_r"
 #: Bones that block pressure between a muscle and a button (thorax with ribs and spine,
 #: the girdle, the humerus): a muscle behind a bony plate (subscapularis on the rib side of
 #: the scapula, a tendon inside the humeral groove) does not press the skin.
@@ -174,6 +180,15 @@ def _world_xyz(state: BodyState, bodies: np.ndarray, local: np.ndarray) -> list[
     ]
 
 
+def axis_rotation(axis: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
+    """Rotation matrices (T, 3, 3) by ``angle_rad`` (T,) about the unit ``axis`` (Rodrigues)."""
+    k = np.array(
+        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]]
+    )
+    s, c = np.sin(angle_rad)[:, None, None], np.cos(angle_rad)[:, None, None]
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
 def compartment_base(name: str) -> str:
     """A muscle's name without its compartment number (``LAT2`` -> ``LAT``)."""
     return name.rstrip("0123456789") or name
@@ -271,6 +286,14 @@ class TissueModel:
         self.pos_local = donning.pos_local
         self.normal_local = donning.normal_local
         self.k_holder = np.array([K_HOLDER_N_PER_M[s] for s in layout.section])
+        # The band turns less than the humerus under it: its sites are turned back about the
+        # humerus's long axis by (1 - BAND_AXIAL_FOLLOW) of the rotation from the reference.
+        rot_j = m.joint(HUMERAL_ROTATION_JOINT).id
+        self.band = np.flatnonzero(self.carrier == m.jnt_bodyid[rot_j])
+        self.rot_qpos = int(m.jnt_qposadr[rot_j])
+        self.rot_ref = float(m.qpos0[self.rot_qpos])
+        self.rot_axis_local = m.jnt_axis[rot_j].copy()
+        self.rot_anchor_local = m.jnt_pos[rot_j].copy()
         self.h0 = muscle_thickness_m(muscles.max_force_n)
         self.paths = muscle_paths(muscles)
 
@@ -371,8 +394,18 @@ class TissueModel:
     def _buttons(self, state: BodyState) -> tuple[np.ndarray, np.ndarray]:
         """Button centres and inward normals in the world, (T, N, 3) each."""
         rot = state.xmat[:, self.carrier]
-        pos = state.xpos[:, self.carrier] + (rot @ self.pos_local[:, :, None])[..., 0]
-        nrm = (rot @ self.normal_local[:, :, None])[..., 0]
+        pos_local = np.broadcast_to(self.pos_local, (len(state), *self.pos_local.shape)).copy()
+        nrm_local = np.broadcast_to(self.normal_local, pos_local.shape).copy()
+        if len(self.band):
+            lag = -(1.0 - BAND_AXIAL_FOLLOW) * (state.qpos[:, self.rot_qpos] - self.rot_ref)
+            turn = axis_rotation(self.rot_axis_local, lag)  # (T, 3, 3)
+            c = self.rot_anchor_local
+            pos_local[:, self.band] = (
+                np.einsum("tij,nj->tni", turn, self.pos_local[self.band] - c) + c
+            )
+            nrm_local[:, self.band] = np.einsum("tij,nj->tni", turn, self.normal_local[self.band])
+        pos = state.xpos[:, self.carrier] + (rot @ pos_local[..., None])[..., 0]
+        nrm = (rot @ nrm_local[..., None])[..., 0]
         return pos, nrm
 
     def weights(self, state: BodyState) -> np.ndarray:
@@ -380,7 +413,8 @@ class TissueModel:
         # Coordinate-major (x, y, z arrays of shape (T, ...)) in float32: the gathers and the
         # arithmetic then run on contiguous, cache-sized blocks (4x faster than float64 (..., 3));
         # float32 resolves distances to well below a micrometre.
-        btn = [c.astype(np.float32) for c in _world_xyz(state, self.carrier, self.pos_local)]
+        pos, _ = self._buttons(state)
+        btn = [np.ascontiguousarray(pos[..., c], dtype=np.float32) for c in range(3)]
         pts = [c.astype(np.float32) for c in _world_xyz(state, self.point_body, self.point_local)]
         d = point_segment_distance_xyz(
             [c[:, self.pair_i] for c in btn],
