@@ -71,3 +71,21 @@ def test_coupling_jacobian_matches_finite_differences(body):
 def test_short_motion_is_refused(body):
     with pytest.raises(ValueError, match="at least 3 frames"):
         body.state(ArmMotion(np.array([0.0, 0.01]), np.zeros((2, 7)), np.zeros(2)))
+
+
+def test_humerus_pull_follows_the_wrapped_path_across_the_shoulder(body):
+    st = body.state(_motion(5))
+    pull = st.humerus_pull[2]
+    names = [body.model.actuator(i).name for i in range(body.model.nu)]
+    norms = np.linalg.norm(pull, axis=1)
+    crossing = {n for n, v in zip(names, norms, strict=True) if v > 0.5}
+    # Every muscle from the girdle or thorax to the arm, and none that starts on the humerus.
+    assert {"DELT1", "DELT2", "DELT3", "SUPSP", "INFSP", "SUBSC", "TMIN", "TMAJ"} <= crossing
+    assert {"PECM1", "LAT1", "CORB", "TRIlong", "BIClong", "BICshort"} <= crossing
+    assert not crossing & {"TRIlat", "TRImed", "BRA", "BRD", "ECRL", "FCU", "PT"}
+    np.testing.assert_allclose(norms[norms > 0.5], 1.0, atol=1e-9)
+    # At the hanging pose the middle deltoid pulls the humerus up, the latissimus back and in.
+    rest = body.state(body.rest_motion()).humerus_pull[1]
+    assert rest[names.index("DELT2"), 2] > 0.8
+    lat = rest[names.index("LAT1")]
+    assert lat[1] > 0.5 and lat[0] > 0.0  # +y posterior, +x medial for the right arm

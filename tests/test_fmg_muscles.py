@@ -143,3 +143,62 @@ def test_length_ranges_hold_every_muscle_in_a_physiological_band(model):
     assert (L[:, moves] > rng0[moves] - 0.1).all() and (L[:, moves] < rng1[moves] + 0.1).all()
     lat1 = model.names.index("LAT1")
     assert FIBRE_LENGTH_BAND[0] - 0.1 < L[:, lat1].min() and L[:, lat1].max() < 1.8
+
+
+def test_inequality_rows_hold_where_the_bounds_allow():
+    rng = np.random.default_rng(2)
+    A = rng.normal(0.0, 10.0, (30, 3, 12))
+    a_true = rng.uniform(0.1, 0.5, (30, 12))
+    b = (A @ a_true[..., None])[..., 0]
+    G = rng.normal(0.0, 1.0, (30, 2, 12))
+    h = (G @ a_true[..., None])[..., 0] + 0.05  # a_true satisfies them: feasible
+    free = solve_activations(A, b, np.zeros((30, 12)))
+    held = solve_activations(A, b, np.zeros((30, 12)), 10.0 * G, 10.0 * h)
+    viol_free = ((G @ free[..., None])[..., 0] - h).max(axis=1)
+    viol_held = ((G @ held[..., None])[..., 0] - h).max(axis=1)
+    assert (viol_free > 0.0).sum() >= 5  # the test means something
+    assert viol_held.max() < 0.2 * viol_free.max()
+    assert (viol_held <= np.maximum(viol_free, 0.0) + 1e-9).all()
+    # Frames whose unconstrained solution met the rows still meet them.
+    assert (viol_held[viol_free <= 0.0] <= 1e-9).all()
+
+
+def test_glenoid_faces_lateral_and_forward_in_the_scapular_plane(model):
+    rest = model.body.state(model.body.rest_motion())
+    n, axes = model.glenoid_frame(rest)
+    lateral, anterior = np.array([-1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    assert n[0] @ lateral > np.cos(np.radians(40))
+    assert 0.2 < n[0] @ anterior < 0.7  # scapular plane ~30 deg anterior of coronal
+    np.testing.assert_allclose(axes[0].T @ axes[0], np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(axes[0].T @ n[0], 0.0, atol=1e-12)
+
+
+def test_stability_keeps_the_glenoid_load_closer_to_the_fossa(model, monkeypatch):
+    """Held poses over planes 0-90 and elevations 30-90: the load's worst pyramid violation."""
+    poses = [(p, e) for p in (0.0, 0.5, 1.0, 1.5) for e in (0.5, 1.0, 1.5)]
+    q = np.repeat([[p, e, 0.0, 0.4, 0.0, 0.0, 0.0] for p, e in poses], 7, axis=0)
+    st = model.body.state(ArmMotion(np.arange(len(q)) * 0.01, q, np.zeros(len(q))))
+    mid = np.arange(3, len(q), 7)
+
+    def violation() -> np.ndarray:
+        ms = model(st)
+        gain, passive, _ = muscle_curves(
+            st.actuator_length,
+            st.actuator_velocity,
+            model.model.actuator_gainprm,
+            model.model.actuator_biasprm,
+            model.length_range,
+        )
+        G, h = model.stability_rows(st, gain, passive)
+        a = ms.activation[:, : model.n_myo]
+        return ((G @ a[..., None])[..., 0] - h).max(axis=1)[mid], ms.torque_residual_nm[mid]
+
+    import twin.fmg.muscles as muscles_module
+
+    with_rows, residual = violation()
+    monkeypatch.setattr(muscles_module, "GH_STABILITY_WEIGHT", 0.0)
+    without_rows, _ = violation()
+    assert (without_rows > 0.0).sum() >= 3  # unconstrained, the load leaves the fossa
+    assert (with_rows <= np.maximum(without_rows, 0.0) + 1e-6).all()
+    assert with_rows.sum() < 0.8 * np.maximum(without_rows, 0.0).sum()
+    assert residual.max() < 1.0  # the joint moments are still met

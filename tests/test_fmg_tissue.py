@@ -132,3 +132,34 @@ def test_segments_cross_bone_matches_the_vectorised_test_of_every_pair():
     expected = _crosses_vectorised(a, b, tri)
     assert 0 < expected.sum() < len(a)  # both kinds present
     np.testing.assert_array_equal(segments_cross_bone(a, b, tri), expected)
+
+
+def test_band_lags_the_humerus_axial_rotation(parts):
+    from twin.fmg.tissue import BAND_AXIAL_FOLLOW
+
+    body, _, layout, tissue = parts
+    band = np.array([s == "arm_band" for s in layout.section])
+    q0 = POSE.copy()
+    q1 = POSE.copy()
+    q1[2] = q0[2] + 0.6  # 0.6 rad more external rotation
+    pos = []
+    for q in (q0, q1):
+        st = body.state(_hold(q))
+        p, _ = tissue._buttons(st)
+        hum = tissue.carrier[band][0]
+        # Band sites in the humerus's frame: the lag shows as a turn about its long axis.
+        pos.append((p[2, band] - st.xpos[2, hum]) @ st.xmat[2, hum])
+    axis = tissue.rot_axis_local
+    c = tissue.rot_anchor_local
+
+    def turn(a, b):
+        ra = a - c - np.outer((a - c) @ axis, axis)
+        rb = b - c - np.outer((b - c) @ axis, axis)
+        cosang = (ra * rb).sum(1) / np.linalg.norm(ra, axis=1) / np.linalg.norm(rb, axis=1)
+        sign = np.sign(np.cross(ra, rb) @ axis)
+        return sign * np.arccos(np.clip(cosang, -1, 1))
+
+    np.testing.assert_allclose(turn(pos[0], pos[1]), -(1 - BAND_AXIAL_FOLLOW) * 0.6, atol=1e-9)
+    # The torso's buttons do not turn with the arm.
+    st0, st1 = body.state(_hold(q0)), body.state(_hold(q1))
+    np.testing.assert_allclose(tissue._buttons(st0)[0][2, ~band], tissue._buttons(st1)[0][2, ~band])

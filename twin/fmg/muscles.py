@@ -56,7 +56,7 @@ ACTIVE_SET_ITERATIONS = 5
 #: 2001, J Orthop Res 19:206).
 GLENOID_STABILITY_RATIO = (0.4, 0.6)
 #: Weight (N^-2) of a violated stability row once it joins the balance as an equality.
-GH_STABILITY_WEIGHT = 1e-2
+GH_STABILITY_WEIGHT = 1e-3
 #: Glenoid fossa on MyoArm's scapula mesh: its vertices within this distance of the
 #: glenohumeral centre and at least GLENOID_MEDIAL_M medial of it (the acromion and coracoid,
 #: above the head, are excluded by the second test).
