@@ -14,11 +14,16 @@ Run twice on the same eight motions: with the shipped re-donning (session k donn
 ``twin fmg simulate --session k`` does) and with one fixed donning (session 0's fit for
 every session; the noise stream still per session). Prints JSON.
 
+``--seeds S [S ...]`` repeats the whole probe for each seed (new motions, donnings and noise)
+and adds each figure's mean and sd over the seeds: two test sessions make one seed's R^2 a
+noisy figure, the plane of elevation's most of all.
+
 ``--hold NAME`` (repeatable) holds those variations of ``DONNING_SPEC`` at their centre in
 every session while the rest re-don as shipped, for the sensitivity table of
 docs/fmg-model.md (what each physical cause of donning variation costs the probe).
 
-    taskset -c 0 python benchmarks/fmg_probe.py [--seed 0] [--seconds 60] [--hold NAME ...]
+    taskset -c 0 python benchmarks/fmg_probe.py [--seed 0 | --seeds 0 1 2 3 4] [--seconds 60]
+        [--hold NAME ...]
 """
 
 from __future__ import annotations
@@ -137,23 +142,17 @@ def simulate(
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--seconds", type=float, default=60.0)
-    names = [v.name for v in DONNING_SPEC]
-    parser.add_argument("--hold", action="append", default=[], choices=names, metavar="NAME")
-    args = parser.parse_args()
-    device = SimulatedFsrDevice()
-    result: dict = {"seed": args.seed, "seconds": args.seconds, "train": N_TRAIN, "test": N_TEST}
+def run_seed(device: SimulatedFsrDevice, seed: int, seconds: float, hold: list[str]) -> dict:
+    """The probe's figures for one seed: shipped and fixed donning, or the held variations."""
+    result: dict = {"seed": seed, "seconds": seconds, "train": N_TRAIN, "test": N_TEST}
     t0 = time.perf_counter()
     runs = (
-        (("held:" + "+".join(args.hold), False),)
-        if args.hold
+        (("held:" + "+".join(hold), False),)
+        if hold
         else (("shipped_donning", False), ("fixed_donning", True))
     )
     for name, fixed in runs:
-        sessions = simulate(device, args.seed, args.seconds, fixed, tuple(args.hold))
+        sessions = simulate(device, seed, seconds, fixed, tuple(hold))
         for s in sessions:
             for dof, col in DOFS.items():
                 s[dof] = s["q"][:, col]
@@ -171,7 +170,37 @@ def main() -> None:
             ),
         }
     result["seconds_taken"] = round(time.perf_counter() - t0, 1)
-    print(json.dumps(result, indent=2))
+    return result
+
+
+def spread(per_seed: list[dict]) -> dict:
+    """Mean and sd over the seeds of every figure of every donning run."""
+    out: dict = {}
+    for run in (k for k, v in per_seed[0].items() if isinstance(v, dict)):
+        for stat, fn in (("mean", np.mean), ("sd", np.std)):
+            out.setdefault(stat, {})[run] = {
+                key: round(float(fn([r[run][key] for r in per_seed])), 3)
+                for key in per_seed[0][run]
+                if key.endswith("_r2")
+            }
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seeds", type=int, nargs="+", help="repeat for each seed; mean and sd")
+    parser.add_argument("--seconds", type=float, default=60.0)
+    names = [v.name for v in DONNING_SPEC]
+    parser.add_argument("--hold", action="append", default=[], choices=names, metavar="NAME")
+    args = parser.parse_args()
+    device = SimulatedFsrDevice()
+    if not args.seeds:
+        print(json.dumps(run_seed(device, args.seed, args.seconds, args.hold), indent=2))
+        return
+    per_seed = [run_seed(device, s, args.seconds, args.hold) for s in args.seeds]
+    out = {"seeds": args.seeds, "seconds": args.seconds, **spread(per_seed), "per_seed": per_seed}
+    print(json.dumps(out, indent=2))
 
 
 if __name__ == "__main__":

@@ -163,3 +163,21 @@ def test_band_lags_the_humerus_axial_rotation(parts):
     # The torso's buttons do not turn with the arm.
     st0, st1 = body.state(_hold(q0)), body.state(_hold(q1))
     np.testing.assert_allclose(tissue._buttons(st0)[0][2, ~band], tissue._buttons(st1)[0][2, ~band])
+
+
+def test_posterior_shoulder_skin_partly_follows_the_humerus(parts):
+    from twin.fmg.tissue import SKIN_FOLLOW_BODIES
+
+    body, _, layout, tissue = parts
+    hum = SKIN_FOLLOW_BODIES.index("humerus_r")
+    band = np.array([s == "arm_band" for s in layout.section])
+    assert (tissue.beta.sum(axis=1) <= 1.0 + 1e-12).all() and (tissue.beta[band] == 0).all()
+    near = tissue.beta[:, hum] > 0.0
+    assert 1 <= near.sum() <= 8  # the lateral edge of the harness, not the whole back
+    # Humeral rotation moves no girdle bone: only the buttons the humerus drags feel it.
+    q1 = POSE.copy()
+    q1[2] += 0.5
+    d0 = tissue.skin_compression_m(body.state(_hold(POSE)))[2]
+    d1 = tissue.skin_compression_m(body.state(_hold(q1)))[2]
+    moved = np.abs(d1 - d0) > 1e-6
+    assert moved[near].any() and not moved[~near].any()

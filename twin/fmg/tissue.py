@@ -58,9 +58,11 @@ KAPPA = 3.0  # tissue stiffness rise at full activation of the muscles under a b
 #: narrow strap less so, the band's circumference resists a bulge most. In series with the
 #: tissue: an outward skin displacement d changes the force by k_t k_h / (k_t + k_h) d.
 K_HOLDER_N_PER_M = {"harness_back": 100.0, "shoulder_strap": 150.0, "arm_band": 250.0}
-#: Skin follows a girdle bone fully within BETA_NEAR_M of its surface, not at all beyond BETA_FAR_M.
+#: Skin follows a bone fully within BETA_NEAR_M of its surface, not at all beyond BETA_FAR_M.
 BETA_NEAR_M, BETA_FAR_M = 0.03, 0.06
-GIRDLE_BODIES = ("scapula_r", "clavicle_r")
+#: Bones whose motion drags the skin under the torso's buttons: the scapula and clavicle under
+#: the harness and strap, and the humerus, whose head moves the posterior shoulder's skin.
+SKIN_FOLLOW_BODIES = ("scapula_r", "clavicle_r", "humerus_r")
 #: Share of the humerus's axial rotation that the upper-arm skin, and the band riding on it,
 #: follow: skin-mounted sensors on the upper arm capture about 50-80 % of humeral axial
 #: rotation (Cutti et al. 2005, Gait Posture 21:341; Hamming et al. 2012, J Biomech 45:1784).
@@ -182,9 +184,7 @@ def _world_xyz(state: BodyState, bodies: np.ndarray, local: np.ndarray) -> list[
 
 def axis_rotation(axis: np.ndarray, angle_rad: np.ndarray) -> np.ndarray:
     """Rotation matrices (T, 3, 3) by ``angle_rad`` (T,) about the unit ``axis`` (Rodrigues)."""
-    k = np.array(
-        [[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]]
-    )
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
     s, c = np.sin(angle_rad)[:, None, None], np.cos(angle_rad)[:, None, None]
     return np.eye(3) + s * k + (1.0 - c) * (k @ k)
 
@@ -305,29 +305,25 @@ class TissueModel:
         )[0]
         b_ref = self._buttons(rest)[0][0]  # (N, 3)
 
-        # Skin followers: nearest girdle bone and the share of the skin that moves with it.
+        # Skin followers: every bone near a torso-carried button drags the skin under it by a
+        # share that falls with the bone's distance (shares summing above 1 are normalised).
         n = len(b_ref)
-        self.follow_body = np.zeros(n, dtype=int)
-        self.beta = np.zeros(n)
-        self.follow_local = np.zeros((n, 3))
         data = body.data
         data.qpos[:] = rest.qpos[0]
         mujoco.mj_kinematics(m, data)
-        best = np.full(n, np.inf)
-        for name in GIRDLE_BODIES:
+        on_torso = np.array([c == "torso" for c in layout.carrier])
+        self.follow_body = np.array([m.body(name).id for name in SKIN_FOLLOW_BODIES])
+        beta = np.zeros((n, len(SKIN_FOLLOW_BODIES)))
+        for k, name in enumerate(SKIN_FOLLOW_BODIES):
             v = mesh_vertices(m, data, (name,))
             dist = np.linalg.norm(b_ref[:, None, :] - v[None], axis=-1).min(axis=1)
-            closer = dist < best
-            best = np.where(closer, dist, best)
-            self.follow_body = np.where(closer, m.body(name).id, self.follow_body)
-        on_torso = np.array([c == "torso" for c in layout.carrier])
-        self.beta = np.where(
-            on_torso, np.clip((BETA_FAR_M - best) / (BETA_FAR_M - BETA_NEAR_M), 0.0, 1.0), 0.0
-        )
+            beta[:, k] = np.clip((BETA_FAR_M - dist) / (BETA_FAR_M - BETA_NEAR_M), 0.0, 1.0)
+        beta *= on_torso[:, None]
+        self.beta = beta / np.maximum(beta.sum(axis=1, keepdims=True), 1.0)  # (N, B)
         x0, r0 = rest.xpos[0], rest.xmat[0]
-        for i in range(n):
-            f = self.follow_body[i]
-            self.follow_local[i] = r0[f].T @ (b_ref[i] - x0[f])
+        f = self.follow_body
+        # Each button's skin point in each follower's frame, (N, B, 3).
+        self.follow_local = np.einsum("bji,nbj->nbi", r0[f], b_ref[:, None, :] - x0[f][None])
         self.skin_ref = b_ref.copy()
 
         # Candidate (button, segment) pairs, grouped by (button, muscle).
@@ -429,17 +425,15 @@ class TissueModel:
         return out.astype(np.float64)
 
     def skin_compression_m(self, state: BodyState) -> np.ndarray:
-        """Skin pushed into each button by the bone under it, along the inward normal (T, N)."""
+        """Skin pushed into each button by the bones under it, along the inward normal (T, N)."""
         _, nrm = self._buttons(state)
         f = self.follow_body
-        skin = (
-            state.xpos[:, f]
-            + (state.xmat[:, f] @ self.follow_local[:, :, None])[..., 0]
-            - self.skin_ref
+        # Where each follower carries the button's skin point, (T, N, B, 3).
+        skin = state.xpos[:, None, f] + np.einsum(
+            "tbij,nbj->tnbi", state.xmat[:, f], self.follow_local
         )
-        return -self.beta * (
-            skin[..., 0] * nrm[..., 0] + skin[..., 1] * nrm[..., 1] + skin[..., 2] * nrm[..., 2]
-        )
+        moved = np.einsum("nb,tnbi->tni", self.beta, skin - self.skin_ref[None, :, None])
+        return -(moved * nrm).sum(axis=2)
 
     def unit_weights(self, w: np.ndarray) -> np.ndarray:
         """Weight (T, U) of each (button, muscle) unit: the max over its compartments."""
