@@ -29,8 +29,9 @@ from twin.frames import SAMPLE_RATE_HZ, FsrFrames
 #: The device model's version: changes whenever the physics change what a session reads
 #: (dataset builds key their resumption on it). 2: issue 14 (donning spec, excursion-scaled
 #: hysteresis, recomputed length ranges, bone occlusion, compartments, girdle-driven
-#: trapezius, plane-dependent rhythm).
-DEVICE_MODEL = "fmg-2"
+#: trapezius, plane-dependent rhythm). 3: issue 14 (glenohumeral stability in the force
+#: distribution, the band lagging humeral rotation, skin dragged by every nearby bone).
+DEVICE_MODEL = "fmg-3"
 #: Frames per pass through the batched muscle and tissue stages (bounds memory).
 CHUNK_FRAMES = 1024
 
