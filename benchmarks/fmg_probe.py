@@ -18,12 +18,15 @@ every session; the noise stream still per session). Prints JSON.
 and adds each figure's mean and sd over the seeds: two test sessions make one seed's R^2 a
 noisy figure, the plane of elevation's most of all.
 
+``--band-follow F`` sets the share of the humerus's axial rotation the band follows
+(``twin.fmg.tissue.BAND_AXIAL_FOLLOW``, 0.65 shipped) for the sensitivity table.
+
 ``--hold NAME`` (repeatable) holds those variations of ``DONNING_SPEC`` at their centre in
 every session while the rest re-don as shipped, for the sensitivity table of
 docs/fmg-model.md (what each physical cause of donning variation costs the probe).
 
     taskset -c 0 python benchmarks/fmg_probe.py [--seed 0 | --seeds 0 1 2 3 4] [--seconds 60]
-        [--hold NAME ...]
+        [--hold NAME ...] [--band-follow F]
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import time
 
 import numpy as np
 
+import twin.fmg.tissue
 from twin import seeds
 from twin.fmg.device import SimulatedFsrDevice
 from twin.fmg.donning import DONNING_SPEC, Variation, draw_values
@@ -98,7 +102,7 @@ def probe(sessions: list[dict], target: str, select=None) -> float:
             f = ridge_fit(np.vstack([xs[i] for i in tr]), np.vstack([ys[i] for i in tr]), lam)
             scores.append(r2(f(xs[v]), ys[v]))
         cv[lam] = float(np.mean(scores))
-    lam = max(cv, key=cv.get)
+    lam = max(cv, key=lambda k: cv[k])
     f = ridge_fit(np.vstack(xs), np.vstack(ys), lam)
     xt, yt = data(range(N_TRAIN, N_TRAIN + N_TEST), 8)
     return r2(f(np.vstack(xt)), np.vstack(yt))
@@ -193,13 +197,22 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0)
     names = [v.name for v in DONNING_SPEC]
     parser.add_argument("--hold", action="append", default=[], choices=names, metavar="NAME")
+    parser.add_argument("--band-follow", type=float, help="BAND_AXIAL_FOLLOW for this run")
     args = parser.parse_args()
+    if args.band_follow is not None:
+        twin.fmg.tissue.BAND_AXIAL_FOLLOW = args.band_follow
     device = SimulatedFsrDevice()
     if not args.seeds:
         print(json.dumps(run_seed(device, args.seed, args.seconds, args.hold), indent=2))
         return
     per_seed = [run_seed(device, s, args.seconds, args.hold) for s in args.seeds]
-    out = {"seeds": args.seeds, "seconds": args.seconds, **spread(per_seed), "per_seed": per_seed}
+    out = {
+        "seeds": args.seeds,
+        "seconds": args.seconds,
+        "band_follow": twin.fmg.tissue.BAND_AXIAL_FOLLOW,
+        **spread(per_seed),
+        "per_seed": per_seed,
+    }
     print(json.dumps(out, indent=2))
 
 

@@ -59,6 +59,8 @@ def test_pre_roll_holds_the_robot(blocking_results):
 #: behaviour since, so any unintended change of a trial's outcome or decisions fails here.
 #: Re-recorded when the Panda's self-contact was removed from the scene: its mesh distances
 #: moved by ~1e-16 m here (80 trials against the previous record: BENCHMARKS.md).
+#: Re-recorded for the device model fmg-3 and the default retrained on it: the pause_resume
+#: trial follows the new estimate; the oracle's record came out bit-identical.
 REFERENCE = Path(__file__).parent / "data" / "trial_reference.npz"
 
 

@@ -125,6 +125,10 @@ class MyoArmBody(MyoArm):
         #: Bodies that move with the humerus (the glenohumeral joint's distal subtree).
         self.arm_side_body = arm_side
         self._tendon_of = m.actuator_trnid[:, 0].astype(np.int64)
+        for t in self._tendon_of:
+            kinds = m.wrap_type[m.tendon_adr[t] : m.tendon_adr[t] + m.tendon_num[t]]
+            if (kinds == mujoco.mjtWrap.mjWRAP_PULLEY).any():
+                raise ValueError(f"tendon {m.tendon(t).name!r} has a pulley: one path expected")
         sites = [
             [
                 bool(arm_side[m.site_bodyid[m.wrap_objid[k]]])

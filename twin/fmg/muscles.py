@@ -258,7 +258,8 @@ def solve_activations(
     """Batched bounded least-norm solve of ``min |a-a0|^2 + w|Aa-b|^2``, ``0<=a<=1``, ``Ga<=h``.
 
     An active-set iteration: solve, then clamp the muscles that left [0, 1] and turn the
-    violated inequality rows into equalities (weighted like the rows of A), re-solve.
+    violated inequality rows into equalities, re-solve. A row's weight is set by its scale,
+    as for the rows of A.
 
     Args:
         A: (T, n, nu) activation-to-torque maps.
@@ -367,7 +368,7 @@ class MuscleModel:
             ]
         )
         self.proxy_rest_length = self.proxy_lengths(ref)[0]
-        #: Glenohumeral stability: the fossa's normal (scapula frame) and the arm's weight.
+        # Glenohumeral stability: the fossa's axes in the scapula's frame and the arm's weight.
         self.scapula_body = m.body("scapula_r").id
         n = glenoid_normal_local(body)
         # Fossa axes at the reference pose: anterior-posterior horizontal, the other along it.
@@ -375,9 +376,8 @@ class MuscleModel:
         e_ap = np.cross(n, up)
         e_ap /= np.linalg.norm(e_ap)
         self.glenoid_axes_local = np.stack([n, e_ap, np.cross(n, e_ap)], axis=1)
-        self.arm_weight_n = (
-            m.body_mass[body.arm_side_body].sum() * m.opt.gravity
-        )  # (3,), world frame
+        #: The weight of everything distal of the glenohumeral joint (N, world frame).
+        self.arm_weight_n = m.body_mass[body.arm_side_body].sum() * m.opt.gravity
         #: Girdle joints (ids, dof addresses) and, per proxy, which of them move its insertion.
         self.girdle_jnt = np.array([m.joint(j).id for j in GIRDLE_JOINTS])
         self.girdle_dof = m.jnt_dofadr[self.girdle_jnt]

@@ -8,9 +8,11 @@ For button i (a spherical dome pressed against the skin by its strap) and muscle
 - thickness ``h_j = h0_j (L_ref / L)^NU (1 + ALPHA g(a_j))``: constant-volume thickening
   with fibre shortening plus contraction thickening, ``g(a) = (1 - e^{-a/A_SAT}) /
   (1 - e^{-1/A_SAT})``; bulge ``b_j = h_j - h_j,rest``;
-- skin displacement along the inward normal from the body under the button (scapula,
-  clavicle) moving relative to the harness on the torso: ``delta_i = -beta_i (s_i(t) -
-  s_i,ref) . n_i`` with ``beta_i`` the share of the skin that follows that bone;
+- skin displacement along the inward normal from the bones near the button (scapula,
+  clavicle, humerus) moving relative to the harness on the torso: ``delta_i = -sum_b
+  beta_ib (s_ib(t) - s_i,ref) . n_i`` with ``beta_ib`` the share of the skin bone b drags;
+- the band's sites turned back about the humerus's long axis: the skin under the band
+  follows only part of the bone's axial rotation;
 - hardness: tissue stiffness ``k_i = K_TISSUE (1 + KAPPA sum_j w^_ij a_j)`` (elastography shows
   muscle stiffness rising with activation) and intramuscular pressure ``p_j = P_MVC F_j/F0_j``
   of which a fraction ``ETA`` reaches the skin over the button area;
