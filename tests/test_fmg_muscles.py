@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import twin.fmg.muscles as muscles_module
 from twin.body.motion import ArmMotion
 from twin.fmg.body import MyoArmBody
 from twin.fmg.muscles import GIRDLE_JOINTS, MuscleModel, muscle_curves, solve_activations
@@ -180,7 +181,8 @@ def test_stability_keeps_the_glenoid_load_closer_to_the_fossa(model, monkeypatch
     st = model.body.state(ArmMotion(np.arange(len(q)) * 0.01, q, np.zeros(len(q))))
     mid = np.arange(3, len(q), 7)
 
-    def violation() -> np.ndarray:
+    def violation() -> tuple[np.ndarray, np.ndarray]:
+        """Per held pose: the worst face's excess (N) and the torque residual (N m)."""
         ms = model(st)
         gain, passive, _ = muscle_curves(
             st.actuator_length,
@@ -192,8 +194,6 @@ def test_stability_keeps_the_glenoid_load_closer_to_the_fossa(model, monkeypatch
         G, h = model.stability_rows(st, gain, passive)
         a = ms.activation[:, : model.n_myo]
         return ((G @ a[..., None])[..., 0] - h).max(axis=1)[mid], ms.torque_residual_nm[mid]
-
-    import twin.fmg.muscles as muscles_module
 
     with_rows, residual = violation()
     monkeypatch.setattr(muscles_module, "GH_STABILITY_WEIGHT", 0.0)
