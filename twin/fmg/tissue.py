@@ -406,12 +406,17 @@ class TissueModel:
         nrm = (rot @ nrm_local[..., None])[..., 0]
         return pos, nrm
 
-    def weights(self, state: BodyState) -> np.ndarray:
-        """Button-muscle weights (T, G) for the candidate groups (max over a path's segments)."""
+    def weights(self, state: BodyState, button_pos: np.ndarray | None = None) -> np.ndarray:
+        """Button-muscle weights (T, G) for the candidate groups (max over a path's segments).
+
+        Args:
+            state: the body state.
+            button_pos: the button centres of :meth:`_buttons`, when already computed.
+        """
         # Coordinate-major (x, y, z arrays of shape (T, ...)) in float32: the gathers and the
         # arithmetic then run on contiguous, cache-sized blocks (4x faster than float64 (..., 3));
         # float32 resolves distances to well below a micrometre.
-        pos, _ = self._buttons(state)
+        pos = self._buttons(state)[0] if button_pos is None else button_pos
         btn = [np.ascontiguousarray(pos[..., c], dtype=np.float32) for c in range(3)]
         pts = [c.astype(np.float32) for c in _world_xyz(state, self.point_body, self.point_local)]
         d = point_segment_distance_xyz(
@@ -426,9 +431,16 @@ class TissueModel:
             np.maximum(out, w[:, row], out=out)
         return out.astype(np.float64)
 
-    def skin_compression_m(self, state: BodyState) -> np.ndarray:
-        """Skin pushed into each button by the bones under it, along the inward normal (T, N)."""
-        _, nrm = self._buttons(state)
+    def skin_compression_m(
+        self, state: BodyState, button_normal: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Skin pushed into each button by the bones under it, along the inward normal (T, N).
+
+        Args:
+            state: the body state.
+            button_normal: the inward normals of :meth:`_buttons`, when already computed.
+        """
+        nrm = self._buttons(state)[1] if button_normal is None else button_normal
         f = self.follow_body
         # Where each follower carries the button's skin point, (T, N, B, 3).
         skin = state.xpos[:, None, f] + np.einsum(
@@ -447,7 +459,8 @@ class TissueModel:
 
     def forces_n(self, state: BodyState, muscles: MuscleState) -> np.ndarray:
         """Force on every button (N), (T, N_FSR)."""
-        w = self.weights(state)
+        pos, nrm = self._buttons(state)  # once: the band's turn is per frame
+        w = self.weights(state, pos)
         j = self.group_muscle
         unit_w = self.unit_weights(w)
         w_sum = np.maximum(w @ self.unit_member, 1e-12)
@@ -465,6 +478,6 @@ class TissueModel:
         pressure = under_button((P_MVC_PA * muscles.force_n / muscles.max_force_n)[:, j])
         preload = self.donning.preload_at(state.t_s)
         # A button seated deeper presses the skin in by its seat depth (donning).
-        indent = bulge + self.skin_compression_m(state) + self.donning.seat_depth_m
+        indent = bulge + self.skin_compression_m(state, nrm) + self.donning.seat_depth_m
         spring = np.maximum(preload + k_s * indent, 0.0)
         return spring + ETA * A_BUTTON_M2 * pressure
