@@ -119,6 +119,13 @@ def test_transfer_users_differ_in_body_and_have_both_errors(out):
     for r in rows[1:]:
         assert _finite(r["elbow_zs_mm"], r["wrist_zs_mm"], r["elbow_ft_mm"], r["wrist_ft_mm"])
         assert _finite(r["wrist_ft_lr1e3_mm"]) and len(r["ft_loss"]) == SCALES["tiny"].ft_epochs
+        for joint in ("elbow", "wrist"):
+            gap = r[f"{joint}_zs_mm"] - rows[0][f"{joint}_zs_mm"]
+            if gap <= 0:
+                assert r[f"{joint}_recovered"] is None
+            else:
+                share = (r[f"{joint}_zs_mm"] - r[f"{joint}_ft_mm"]) / gap
+                assert r[f"{joint}_recovered"] == pytest.approx(share)
         assert set(r["ft_sessions"]).isdisjoint(r["test_sessions"])
 
 

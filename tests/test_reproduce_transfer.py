@@ -7,9 +7,18 @@ import torch
 
 from twin.data.normalise import Normaliser
 from twin.data.session import SessionArrays
+from twin.data.windows import WindowSet
 from twin.estimation.checkpoint import Checkpoint
 from twin.estimation.registry import build_model
-from twin.reproduce.transfer import FT_LR, fine_tune, last_fc_layers
+from twin.estimation.train import set_determinism
+from twin.reproduce.transfer import (
+    FT_LR,
+    FT_LR_EXTRA,
+    extra_epochs,
+    fine_tune,
+    last_fc_layers,
+    recovered_share,
+)
 
 torch.set_num_threads(1)
 H = 32
@@ -57,3 +66,49 @@ def test_the_papers_learning_rate_moves_the_layers_only_a_little():
 def test_fine_tuning_is_for_the_transformer():
     with pytest.raises(TypeError, match="Transformer"):
         fine_tune(_ckpt("fcnn"), _sessions(), epochs=1, seed=0)
+
+
+def _naive_fine_tune(ref, sessions, epochs, seed, lr, stride=8, batch_size=32):
+    """The whole model forward at every step, as a reference for the cached encoder."""
+    set_determinism(seed, 1)
+    model = build_model("transformer", 32, H, {"d_model": 16, "n_heads": 2, "d_ff": 32})
+    model.load_state_dict(ref.model.state_dict())
+    model.eval().requires_grad_(False)
+    params = [p for layer in last_fc_layers(model) for p in layer.parameters()]
+    for p in params:
+        p.requires_grad_(True)
+    ws = WindowSet(sessions, ref.normaliser, H, stride, None)
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=0.0)
+    rng = np.random.default_rng(seed)
+    for _ in range(epochs):
+        model.elbow_head.train()
+        model.wrist_head.train()
+        order = rng.permutation(len(ws))
+        for start in range(0, len(ws), batch_size):
+            x, y = ws.batch(order[start : start + batch_size])
+            loss = torch.nn.functional.mse_loss(model(torch.from_numpy(x)), torch.from_numpy(y))
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+    return model
+
+
+def test_the_cached_encoder_trains_as_the_whole_model_would():
+    ref = _ckpt()
+    tuned, _ = fine_tune(ref, _sessions(), epochs=3, seed=2, lr=1e-3)
+    naive = _naive_fine_tune(ref, _sessions(), epochs=3, seed=2, lr=1e-3)
+    for a, b in zip(last_fc_layers(tuned.model), last_fc_layers(naive), strict=True):
+        assert not torch.equal(a.weight, ref.model.wrist_head[-1].weight)
+        torch.testing.assert_close(a.weight, b.weight, rtol=0, atol=1e-6)
+        torch.testing.assert_close(a.bias, b.bias, rtol=0, atol=1e-6)
+
+
+def test_the_check_at_lr_1e3_keeps_the_optimiser_travel():
+    assert extra_epochs(1000) * FT_LR_EXTRA == pytest.approx(1000 * FT_LR)
+    assert extra_epochs(2) == 1  # never zero epochs
+
+
+def test_recovered_share_of_the_zero_shot_gap():
+    assert recovered_share(300.0, 240.0, 200.0) == pytest.approx(0.6)
+    assert recovered_share(300.0, 320.0, 200.0) == pytest.approx(-0.2)  # fine-tuning hurt
+    assert recovered_share(190.0, 180.0, 200.0) is None  # no gap to recover

@@ -37,7 +37,8 @@ class Scale:
         session_draws: random session draws per K.
         transfer_sessions: sessions per new user: all but the last fine-tune, the last tests.
         transfer_samples: samples per new-user session.
-        ft_epochs: fine-tuning epochs (the paper's lr 1e-5, last FC layers only).
+        ft_epochs: fine-tuning epochs (the paper's lr 1e-5, last FC layers only; the paper
+            gives no count: 1,000 is where the small scale's wrist stops improving).
         hri_trials: trials per scenario and policy.
         hri_policies: policies run for Table IV.
         model_seeds: training seeds per model in ``table-models`` (mean +/- sd over them).
@@ -116,7 +117,7 @@ SCALES: dict[str, Scale] = {
             session_draws=3,
             transfer_sessions=3,
             transfer_samples=4_000,
-            ft_epochs=20,
+            ft_epochs=1_000,
             hri_trials=4,
             hri_policies=("oracle", "pause_resume"),
             hri_checkpoint="default",
@@ -137,7 +138,7 @@ SCALES: dict[str, Scale] = {
             session_draws=15,
             transfer_sessions=3,
             transfer_samples=10_000,
-            ft_epochs=100,
+            ft_epochs=1_000,
             hri_trials=60,
             hri_policies=("oracle", "none", "pause_resume", "ssm"),
             hri_checkpoint="run",

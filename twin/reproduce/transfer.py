@@ -6,7 +6,9 @@ MyoArm scaled from SW, harness and band refitted from CC, SW and UAC). Each cont
 10,000 to test), each a new motion and a new donning. Zero-shot: the run's reference
 Transformer on the test session. Fine-tuning, as the paper: only the last layer of each FC
 head (elbow and wrist) is retrained, lr 1e-5, on the fine-tuning sessions; the frozen
-normaliser and encoder stay the reference user's.
+normaliser and encoder stay the reference user's. The paper gives no epoch count; at lr 1e-5
+Adam moves a weight about 1e-5 per step, so the scale's ``ft_epochs`` is large (1,000 at the
+small and paper scales) and the encoder's features are computed once.
 """
 
 from __future__ import annotations
@@ -35,9 +37,24 @@ from twin.reproduce.users import GENERATOR, TRANSFER_USERS, describe_user
 NAME = "transfer"
 #: The paper's fine-tuning learning rate.
 FT_LR = 1e-5
-#: A second fine-tuning of the same layers at training's learning rate: how much the last
-#: layers can gain on the twin when the optimiser is allowed to move them.
+#: A second fine-tuning of the same layers at training's learning rate, for the same
+#: optimiser travel (Adam moves a weight about lr per step, so lr x steps is kept): if the
+#: paper's lr has converged, both land on the same errors.
 FT_LR_EXTRA = 1e-3
+
+
+def extra_epochs(epochs: int) -> int:
+    """Epochs at :data:`FT_LR_EXTRA` with the travel of ``epochs`` at :data:`FT_LR`."""
+    return max(1, round(epochs * FT_LR / FT_LR_EXTRA))
+
+
+def recovered_share(zero_shot_mm: float, fine_tuned_mm: float, reference_mm: float) -> float | None:
+    """Share of a new user's zero-shot gap (zero-shot error above the reference user's own
+    test error) that fine-tuning removes: 0 nothing, 1 all of it; None without a gap."""
+    gap = zero_shot_mm - reference_mm
+    return float((zero_shot_mm - fine_tuned_mm) / gap) if gap > 0 else None
+
+
 #: Stride of the fine-tuning windows: dense, so that the few sessions give many steps.
 FT_STRIDE = 8
 #: User table: user -> (elbow ZS, sd, elbow FT, sd, wrist ZS, sd, wrist FT, sd) in mm.
@@ -101,26 +118,44 @@ def fine_tune(
     params = [p for layer in tuned for p in layer.parameters()]
     for p in params:
         p.requires_grad_(True)
-    heads = (model.elbow_head, model.wrist_head)
     ws = WindowSet(sessions, ckpt.normaliser, ckpt.window, stride, ckpt.channels or None)
+    # The encoder is frozen and runs without dropout, so its features are the same every
+    # epoch: computed once, each step runs the two small heads only.
+    features, targets = _frozen_features(model, ws)
     opt = torch.optim.AdamW(params, lr=lr, weight_decay=0.0)
     rng = np.random.default_rng(seed)
     losses = []
     for _ in tqdm(range(epochs), desc="fine-tune", disable=not progress):
-        for h in heads:
-            h.train()  # the heads' dropout as in training
+        model.elbow_head.train()  # the heads' dropout as in training
+        model.wrist_head.train()
         total = 0.0
-        order = rng.permutation(len(ws))
+        order = torch.from_numpy(rng.permutation(len(ws)))
         for start in range(0, len(ws), batch_size):
-            x, y = ws.batch(order[start : start + batch_size])
-            loss = nn.functional.mse_loss(model(torch.from_numpy(x)), torch.from_numpy(y))
+            rows = order[start : start + batch_size]
+            flat = features[rows]
+            pred = torch.cat([model.elbow_head(flat), model.wrist_head(flat)], dim=1)
+            loss = nn.functional.mse_loss(pred, targets[rows])
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            total += float(loss.detach()) * len(x)
+            total += float(loss.detach()) * len(rows)
         losses.append(total / len(ws))
     model.eval()
     return dataclasses.replace(ckpt, model=model), losses
+
+
+def _frozen_features(
+    model: transformer.Model, ws: WindowSet, chunk: int = 256
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The eval-mode encoder's flattened features (N, H * d_model) of every window of ``ws``
+    and their normalised labels (N, 6)."""
+    feats, labels = [], []
+    with torch.no_grad():
+        for start in range(0, len(ws), chunk):
+            x, y = ws.batch(np.arange(start, min(start + chunk, len(ws))))
+            feats.append(model.encode(torch.from_numpy(x)).flatten(1))
+            labels.append(torch.from_numpy(y))
+    return torch.cat(feats), torch.cat(labels)
 
 
 def _metrics(ckpt: Checkpoint, sessions: list[SessionArrays]) -> dict:
@@ -152,9 +187,18 @@ def run(ctx: Context) -> Report:
         ft = _metrics(tuned, test_sessions)
         row = _row(user, describe_user(user), zs, ft, losses)
         extra, extra_losses = fine_tune(
-            ref_ckpt, ft_sessions, s.ft_epochs, ctx.seed + 1 + i, lr=FT_LR_EXTRA
+            ref_ckpt, ft_sessions, extra_epochs(s.ft_epochs), ctx.seed + 1 + i, lr=FT_LR_EXTRA
         )
         fx = _metrics(extra, test_sessions)
+        ref_test = ref_metrics["test"]
+        row.update(
+            {
+                f"{joint}_recovered": recovered_share(
+                    zs[f"{joint}_rmse_mm"], ft[f"{joint}_rmse_mm"], ref_test[f"{joint}_rmse_mm"]
+                )
+                for joint in ("elbow", "wrist")
+            }
+        )
         row.update(
             elbow_ft_lr1e3_mm=fx["elbow_rmse_mm"],
             elbow_ft_lr1e3_sd_mm=fx["elbow_std_mm"],
@@ -175,6 +219,7 @@ def run(ctx: Context) -> Report:
             "fine_tune": {
                 "lr": FT_LR,
                 "extra_lr": FT_LR_EXTRA,
+                "extra_epochs": extra_epochs(s.ft_epochs),
                 "stride": FT_STRIDE,
                 "layers": "last Linear of the elbow and wrist heads",
                 "epochs": s.ft_epochs,
@@ -236,8 +281,9 @@ def markdown(rows: list[dict]) -> str:
     """The user table: anthropometrics, ZS and FT errors, twin then paper."""
     lines = [
         "| user | CC (cm) | SW (cm) | UAC (cm) | arm scale | elbow ZS | elbow FT | wrist ZS | "
-        "wrist FT | paper elbow ZS / FT | paper wrist ZS / FT | FT at lr 1e-3: elbow / wrist |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "wrist FT | gap recovered: elbow / wrist | paper elbow ZS / FT | paper wrist ZS / FT | "
+        "FT at lr 1e-3: elbow / wrist |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         p = r["paper"]
@@ -247,6 +293,7 @@ def markdown(rows: list[dict]) -> str:
             f"{plus_minus(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
             f"{plus_minus(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
             f"{plus_minus(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
+            f"{_share(r.get('elbow_recovered'))} / {_share(r.get('wrist_recovered'))} | "
             f"{plus_minus(p['elbow_zs_mm'], p['elbow_zs_sd_mm'])} / "
             f"{plus_minus(p['elbow_ft_mm'], p['elbow_ft_sd_mm'])} | "
             f"{plus_minus(p['wrist_zs_mm'], p['wrist_zs_sd_mm'])} / "
@@ -257,12 +304,18 @@ def markdown(rows: list[dict]) -> str:
     lines += [
         "",
         "Errors in mm (RMSE +/- sd of the Euclidean error). FT: the paper's fine-tuning (last "
-        "layer of each FC head, lr 1e-5); the last column fine-tunes the same layers at lr "
-        "1e-3, the twin's check of what those layers can gain. The train row is the reference "
-        "user's own test sessions. The paper's table header says mm, but its CC/SW/UAC "
-        "values are centimetres.",
+        "layer of each FC head, lr 1e-5; the paper does not state its epochs). Gap recovered: "
+        "(ZS - FT) / (ZS - the train row's error), the share of the user's zero-shot gap that "
+        "fine-tuning removes. The last column fine-tunes the same layers at lr 1e-3 for the "
+        "same optimiser travel (lr x steps): where it matches FT, the paper's lr has "
+        "converged. The train row is the reference user's own test sessions. The paper's "
+        "table header says mm, but its CC/SW/UAC values are centimetres.",
     ]
     return "\n".join(lines) + "\n"
+
+
+def _share(value: float | None) -> str:
+    return "no gap" if value is None else f"{100 * value:.0f} %"
 
 
 def figure(rows: list[dict]):
