@@ -9,7 +9,12 @@ from twin.data.normalise import Normaliser
 from twin.data.session import SessionArrays
 from twin.data.windows import WindowSet
 from twin.estimation.checkpoint import Checkpoint
-from twin.reproduce.importance import PAPER_TABLE_II, PermutedWindows, mean_errors_mm
+from twin.reproduce.importance import (
+    PAPER_TABLE_II,
+    PermutedWindows,
+    mean_errors_mm,
+    section_shares_pct,
+)
 
 H = 16
 
@@ -62,3 +67,11 @@ def test_paper_table_ii_as_printed():
     assert len(PAPER_TABLE_II) == 32
     assert sum(s > 2.5 for s in PAPER_TABLE_II) == 11  # "11 ... exceeding 2.5 %"
     assert max(PAPER_TABLE_II) == PAPER_TABLE_II[31] == 13.35
+
+
+def test_section_shares_count_only_positive_importance():
+    score = np.array([6.0, 2.0, -4.0, 2.0])
+    sections = ("harness_back", "harness_back", "arm_band", "arm_band")
+    shares = section_shares_pct(score, sections)
+    assert shares == {"harness_back": 80.0, "arm_band": 20.0}  # the -4 counts as 0
+    assert section_shares_pct(np.zeros(2), sections[1:3]) == {"harness_back": 0.0, "arm_band": 0.0}

@@ -76,6 +76,10 @@ def test_importance_is_ranked_and_matches_its_scores(out):
     assert (np.diff(ranked) <= 0).all()
     np.testing.assert_allclose(ranked, score[np.array(r["ranking"]) - 1])
     assert r["paper_ranking"][0] == 32 and -1 <= r["spearman_vs_paper"] <= 1
+    shares = r["section_share_pct"]
+    assert list(shares) == ["harness_back", "shoulder_strap", "arm_band"]
+    assert sum(shares.values()) == pytest.approx(100.0)
+    assert r["paper_section_share_pct"]["arm_band"] == pytest.approx(15.4, abs=0.05)
 
 
 def test_sensor_reduction_keeps_fewer_sensors_as_the_threshold_rises(out):
@@ -90,6 +94,11 @@ def test_sensor_reduction_keeps_fewer_sensors_as_the_threshold_rises(out):
         assert r["sensors"] == [i + 1 for i in np.flatnonzero(score >= r["threshold_pct"])]
         trained = r["sensors_retained"] > 0
         assert _finite(r["wrist_rmse_mm"], r["elbow_rmse_mm"]) == trained
+        assert len(r["seeds"]) == (SCALES["tiny"].model_seeds if trained else 0)
+        if trained:
+            mean = np.mean([t["wrist_rmse_mm"] for t in r["seeds"]])
+            assert r["wrist_rmse_mm"] == pytest.approx(mean)
+    assert set(d["monotone_within_seed_sd"]) == {"wrist", "elbow"}
 
 
 def test_sessions_curve_has_every_k_and_draw(out):

@@ -60,6 +60,25 @@ class PermutedWindows:
         return x, y
 
 
+def section_shares_pct(score_pct: np.ndarray, sections: tuple[str, ...]) -> dict[str, float]:
+    """Each device section's share (%) of the positive importance.
+
+    A negative score (permuting the sensor helped, i.e. noise) counts as zero, so the
+    shares add to 100 %.
+
+    Args:
+        score_pct: importance score of each sensor.
+        sections: the section of each sensor (:attr:`FsrLayout.section`).
+    """
+    positive = np.clip(np.asarray(score_pct, dtype=float), 0.0, None)
+    total = positive.sum()
+    names = dict.fromkeys(sections)  # first-seen order
+    return {
+        name: float(100.0 * positive[np.array(sections) == name].sum() / total) if total else 0.0
+        for name in names
+    }
+
+
 def mean_errors_mm(ckpt: Checkpoint, windows) -> np.ndarray:
     """Mean Euclidean error (mm) of the elbow and the wrist, (2,)."""
     pred, true, _ = predict_windows(ckpt, windows)
@@ -76,19 +95,20 @@ def test_windows(ctx: Context, ckpt: Checkpoint, stride: int) -> WindowSet:
     return WindowSet(sessions, ckpt.normaliser, ckpt.window, stride, ckpt.channels or None)
 
 
-def scores(ctx: Context, ckpt: Checkpoint) -> dict:
-    """Importance of every input channel: per joint and averaged (the paper's score)."""
-    ws = test_windows(ctx, ckpt, ctx.scale.importance_stride)
+def permutation_scores(
+    ckpt: Checkpoint, ws: WindowSet, rng: np.random.Generator, repeats: int, progress: bool
+) -> dict:
+    """Importance of every input channel of ``ckpt`` on ``ws``: per joint and averaged (the
+    paper's score), each the mean over ``repeats`` random permutations."""
     base = mean_errors_mm(ckpt, ws)
-    rng = seeds.stream(ctx.seed, "importance")
     n_ch = ckpt.n_channels
     per_joint = np.zeros((n_ch, 2))
-    bar = tqdm(range(n_ch), desc=NAME, unit="sensor", disable=not ctx.progress)
+    bar = tqdm(range(n_ch), desc=NAME, unit="sensor", disable=not progress)
     for i in bar:
-        for _ in range(ctx.scale.importance_repeats):
+        for _ in range(repeats):
             e_i = mean_errors_mm(ckpt, PermutedWindows(ws, i, rng.permutation(len(ws))))
             per_joint[i] += (e_i - base) / base * 100.0
-    per_joint /= ctx.scale.importance_repeats
+    per_joint /= repeats
     return {
         "base_error_mm": {"elbow": float(base[0]), "wrist": float(base[1])},
         "windows": len(ws),
@@ -96,6 +116,13 @@ def scores(ctx: Context, ckpt: Checkpoint) -> dict:
         "wrist_pct": per_joint[:, 1].tolist(),
         "score_pct": per_joint.mean(axis=1).tolist(),
     }
+
+
+def scores(ctx: Context, ckpt: Checkpoint) -> dict:
+    """:func:`permutation_scores` of ``ckpt`` on the reference split's test sessions."""
+    ws = test_windows(ctx, ckpt, ctx.scale.importance_stride)
+    rng = seeds.stream(ctx.seed, "importance")
+    return permutation_scores(ckpt, ws, rng, ctx.scale.importance_repeats, ctx.progress)
 
 
 def reference_scores(ctx: Context) -> dict:
@@ -120,6 +147,7 @@ def run(ctx: Context) -> Report:
     ranking = [int(i) + 1 for i in np.argsort(-score, kind="stable")]
     paper = np.asarray(PAPER_TABLE_II)
     rho = _spearman(score, paper)
+    sections = load_layout().section
     results = {
         **s,
         "sensors": list(range(1, 33)),
@@ -130,14 +158,20 @@ def run(ctx: Context) -> Report:
         "paper_ranking": [int(i) + 1 for i in np.argsort(-paper, kind="stable")],
         "paper_above_2_5_pct": int((paper > 2.5).sum()),
         "spearman_vs_paper": rho,
+        "section_share_pct": section_shares_pct(score, sections),
+        "paper_section_share_pct": section_shares_pct(paper, sections),
     }
+    shares = results["section_share_pct"]
+    paper_shares = results["paper_section_share_pct"]
     md = markdown(score, paper) + (
         f"\nBase mean error (unpermuted): elbow {s['base_error_mm']['elbow']:.0f} mm, wrist "
         f"{s['base_error_mm']['wrist']:.0f} mm over {s['windows']:,} test windows. Sensors "
         f"above 2.5 %: {results['above_2_5_pct']} on the twin, "
         f"{results['paper_above_2_5_pct']} in the paper. Ranking, most important first: "
         f"{', '.join(map(str, ranking))}. Spearman correlation with the paper's scores: "
-        f"{rho:.2f}.\n"
+        f"{rho:.2f}. Share of the positive importance by section, twin (paper): "
+        + ", ".join(f"{k} {v:.1f} % ({paper_shares[k]:.1f} %)" for k, v in shares.items())
+        + ".\n"
     )
     return Report(
         name=NAME,
