@@ -293,7 +293,7 @@ def markdown(rows: list[dict]) -> str:
             f"{plus_minus(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
             f"{plus_minus(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
             f"{plus_minus(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
-            f"{_share(r.get('elbow_recovered'))} / {_share(r.get('wrist_recovered'))} | "
+            f"{_shares(r)} | "
             f"{plus_minus(p['elbow_zs_mm'], p['elbow_zs_sd_mm'])} / "
             f"{plus_minus(p['elbow_ft_mm'], p['elbow_ft_sd_mm'])} | "
             f"{plus_minus(p['wrist_zs_mm'], p['wrist_zs_sd_mm'])} / "
@@ -314,8 +314,12 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _share(value: float | None) -> str:
-    return "no gap" if value is None else f"{100 * value:.0f} %"
+def _shares(r: dict) -> str:
+    """The row's recovered shares, elbow / wrist ("-" for the reference user)."""
+    if r["wrist_ft_mm"] is None:
+        return "- / -"
+    cells = [r[f"{joint}_recovered"] for joint in ("elbow", "wrist")]
+    return " / ".join("no gap" if v is None else f"{100 * v:.0f} %" for v in cells)
 
 
 def figure(rows: list[dict]):
