@@ -49,3 +49,17 @@ def test_window_index_strides():
     idx = window_index([128 + 64 * 3, 10], window=128, stride=64)
     assert len(idx) == 4 and set(idx.session.tolist()) == {0}
     assert len(window_index([1000], 128, 1)) == 873
+
+
+def test_a_shifted_window_ends_later_but_never_past_its_session():
+    ws = WindowSet(_sessions([400, 300]), _identity_norm(), window=128, stride=64)
+    idx = np.arange(len(ws))
+    x0, _ = ws.batch(idx)
+    shift = np.full(len(ws), 63)
+    x, y = ws.batch(idx, shift)
+    ends = x[:, -1, 1].astype(int)  # channel 1 holds the sample's index in its session
+    last = np.where(ws.index.session == 0, 399, 299)
+    np.testing.assert_array_equal(ends, np.minimum(x0[:, -1, 1].astype(int) + 63, last))
+    assert (x[:, :, 0] == x[:, :1, 0]).all()  # still one session per window
+    np.testing.assert_array_equal(y[:, 1], x[:, -1, 1])  # the label follows the end
+    np.testing.assert_array_equal(ws.batch(idx, np.zeros(len(ws), int))[0], x0)

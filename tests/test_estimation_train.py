@@ -93,6 +93,16 @@ def test_training_is_deterministic(dataset, tmp_path):
     assert a != c
 
 
+def test_jittered_windows_are_seeded_and_change_what_training_sees(dataset, tmp_path):
+    cfg = TrainConfig(epochs=2, window=H, train_stride=16, train_jitter=True)
+    plain = TrainConfig(epochs=2, window=H, train_stride=16)
+    for name, c in (("a", cfg), ("b", cfg), ("p", plain)):
+        train_model("dlinear", dataset, tmp_path / name, 7, c, progress=False)
+    a, b, p = ((tmp_path / x / "model.safetensors").read_bytes() for x in "abp")
+    assert a == b  # the shifts come from the seeded stream
+    assert a != p
+
+
 def test_ridge_fits_the_linear_map(dataset, tmp_path):
     cfg = TrainConfig(window=H, train_stride=4)
     _, metrics = train_model("ridge", dataset, tmp_path / "r", 0, cfg, progress=False)

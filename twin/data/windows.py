@@ -98,14 +98,27 @@ class WindowSet:
     def __len__(self) -> int:
         return len(self.index)
 
-    def rows(self, idx: np.ndarray) -> np.ndarray:
-        """(B, H) rows of the concatenated samples that windows ``idx`` cover."""
-        last = self.offsets[self.index.session[idx]] + self.index.end[idx]
+    def rows(self, idx: np.ndarray, shift: np.ndarray | None = None) -> np.ndarray:
+        """(B, H) rows of the concatenated samples that windows ``idx`` cover.
+
+        Args:
+            idx: window indices.
+            shift: (B,) samples to move each window's end later (>= 0); a window is never
+                moved past its session's last sample, so it stays within one donning.
+        """
+        session = self.index.session[idx]
+        end = self.index.end[idx]
+        if shift is not None:
+            last_sample = self.offsets[session + 1] - self.offsets[session] - 1
+            end = np.minimum(end + shift, last_sample)
+        last = self.offsets[session] + end
         return last[:, None] + self._steps[None, :]
 
-    def batch(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Windows ``idx``: x (B, H, C) float32 (C: 32 or the kept channels), normalised labels
-        y (B, 6) float32."""
+    def batch(
+        self, idx: np.ndarray, shift: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Windows ``idx`` (ends moved later by ``shift``, see :meth:`rows`): x (B, H, C)
+        float32 (C: 32 or the kept channels), normalised labels y (B, 6) float32."""
         idx = np.asarray(idx)
-        rows = self.rows(idx)
+        rows = self.rows(idx, shift)
         return self.x[rows], self.y[rows[:, -1]]

@@ -51,6 +51,10 @@ class TrainConfig:
         mask_mean_length: mean masked-run length in phase 1.
         window: H.
         train_stride: stride of training windows (H/2).
+        train_jitter: each epoch moves every training window's end later by a fresh random
+            0 .. train_stride - 1 samples, so that over the epochs the model sees windows
+            ending at every sample rather than the same one in ``train_stride``; an epoch
+            keeps its size and cost.
         val_stride: stride of validation windows (early stopping only).
         split: ``by_session`` or ``by_user``.
         n_val: validation sessions per (training) user.
@@ -72,6 +76,7 @@ class TrainConfig:
     mask_mean_length: float = 3.0
     window: int = 128
     train_stride: int = 64
+    train_jitter: bool = False
     val_stride: int = 16
     split: str = "by_session"
     n_val: int = 1
@@ -257,7 +262,8 @@ def _fit_phase(
         model.train()
         total, count = 0.0, 0
         for idx in _epoch_batches(rng, len(data.train), cfg.batch_size):
-            x, y = data.train.batch(idx)
+            shift = rng.integers(0, cfg.train_stride, len(idx)) if cfg.train_jitter else None
+            x, y = data.train.batch(idx, shift)
             if pretrain:
                 mx, mask = _masked_inputs(rng, x, cfg)
                 loss = reconstruction_loss(model, torch.from_numpy(x), mx, mask)
