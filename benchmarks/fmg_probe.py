@@ -6,7 +6,8 @@ sessions, 2 new ones to test. Features per 128-sample window (stride 32 train, 8
 channel's mean, mean of the last 16 samples and sd. A standardised ridge regression (lambda
 by leave-one-session-out on the 6) predicts
 
-- the wrist relative to the shoulder (R^2 over the 3 coordinates together);
+- the wrist and the elbow relative to the shoulder (R^2 over the 3 coordinates together,
+  and the RMSE of the Euclidean error in mm);
 - each arm DoF: plane of elevation (only windows whose last sample is above 45 degrees of
   elevation, where the plane is defined), elevation, humeral rotation, elbow flexion.
 
@@ -80,8 +81,9 @@ def r2(pred: np.ndarray, y: np.ndarray) -> float:
     return float(1.0 - ((pred - y) ** 2).sum() / ((y - y.mean(0)) ** 2).sum())
 
 
-def probe(sessions: list[dict], target: str, select=None) -> float:
-    """Held-out R^2 of a ridge probe for ``target`` (lambda by leave-one-session-out)."""
+def probe(sessions: list[dict], target: str, select=None) -> tuple[float, float]:
+    """Held-out R^2 of a ridge probe for ``target`` (lambda by leave-one-session-out), and
+    the RMSE of its error vector (the target's units; for a joint, the Euclidean error)."""
 
     def data(ks, step):
         xs, ys = [], []
@@ -105,7 +107,9 @@ def probe(sessions: list[dict], target: str, select=None) -> float:
     lam = max(cv, key=lambda k: cv[k])
     f = ridge_fit(np.vstack(xs), np.vstack(ys), lam)
     xt, yt = data(range(N_TRAIN, N_TRAIN + N_TEST), 8)
-    return r2(f(np.vstack(xt)), np.vstack(yt))
+    pred, true = f(np.vstack(xt)), np.vstack(yt)
+    rmse = float(np.sqrt(((pred - true) ** 2).sum(axis=1).mean()))
+    return r2(pred, true), rmse
 
 
 def centre(v: Variation) -> float:
@@ -161,12 +165,16 @@ def run_seed(device: SimulatedFsrDevice, seed: int, seconds: float, hold: list[s
             for dof, col in DOFS.items():
                 s[dof] = s["q"][:, col]
         above = lambda s, idx: s["q"][idx, 1] > PLANE_MIN_ELEVATION_RAD  # noqa: E731
+        wrist_r2, wrist_rmse_m = probe(sessions, "wrist_rel_shoulder_m")
+        elbow_r2, elbow_rmse_m = probe(sessions, "elbow_rel_shoulder_m")
         result[name] = {
-            "wrist_r2": round(probe(sessions, "wrist_rel_shoulder_m"), 3),
-            "elbow_r2": round(probe(sessions, "elbow_rel_shoulder_m"), 3),
-            "plane_above_45_r2": round(probe(sessions, "plane", above), 3),
+            "wrist_r2": round(wrist_r2, 3),
+            "elbow_r2": round(elbow_r2, 3),
+            "wrist_rmse_mm": round(1000.0 * wrist_rmse_m, 1),
+            "elbow_rmse_mm": round(1000.0 * elbow_rmse_m, 1),
+            "plane_above_45_r2": round(probe(sessions, "plane", above)[0], 3),
             **{
-                f"{dof}_r2": round(probe(sessions, dof), 3)
+                f"{dof}_r2": round(probe(sessions, dof)[0], 3)
                 for dof in ("elevation", "rotation", "elbow_flexion")
             },
             "channels_stuck_at_0_or_1023": int(
@@ -185,7 +193,7 @@ def spread(per_seed: list[dict]) -> dict:
             out.setdefault(stat, {})[run] = {
                 key: round(float(fn([r[run][key] for r in per_seed])), 3)
                 for key in per_seed[0][run]
-                if key.endswith("_r2")
+                if key.endswith(("_r2", "_mm"))
             }
     return out
 
