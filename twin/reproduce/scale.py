@@ -41,7 +41,8 @@ class Scale:
             gives no count: 1,000 is where the small scale's wrist stops improving).
         hri_trials: trials per scenario and policy.
         hri_policies: policies run for Table IV.
-        model_seeds: training seeds per model in ``table-models`` (mean +/- sd over them).
+        model_seeds: training seeds per model in ``table-models`` and per sensor set in
+            ``sensor-reduction`` (mean +/- sd over them).
         hri_checkpoint: estimator of the trials: ``run`` (this run's Transformer) or a
             checkpoint name or folder (``default``: the shipped one).
     """

@@ -41,6 +41,15 @@ FT_LR = 1e-5
 #: optimiser travel (Adam moves a weight about lr per step, so lr x steps is kept): if the
 #: paper's lr has converged, both land on the same errors.
 FT_LR_EXTRA = 1e-3
+#: Stride of the fine-tuning windows: dense, so that the few sessions give many steps.
+FT_STRIDE = 8
+#: User table: user -> (elbow ZS, sd, elbow FT, sd, wrist ZS, sd, wrist FT, sd) in mm.
+PAPER_TRANSFER = {
+    "train": (60, 60, None, None, 120, 33, None, None),
+    "user1": (100, 57, 82, 34, 190, 90, 139, 63),
+    "user2": (93, 41, 59, 31, 178, 73, 120, 62),
+    "user3": (99, 42, 69, 37, 178, 79, 122, 65),
+}
 
 
 def extra_epochs(epochs: int) -> int:
@@ -53,17 +62,6 @@ def recovered_share(zero_shot_mm: float, fine_tuned_mm: float, reference_mm: flo
     test error) that fine-tuning removes: 0 nothing, 1 all of it; None without a gap."""
     gap = zero_shot_mm - reference_mm
     return float((zero_shot_mm - fine_tuned_mm) / gap) if gap > 0 else None
-
-
-#: Stride of the fine-tuning windows: dense, so that the few sessions give many steps.
-FT_STRIDE = 8
-#: User table: user -> (elbow ZS, sd, elbow FT, sd, wrist ZS, sd, wrist FT, sd) in mm.
-PAPER_TRANSFER = {
-    "train": (60, 60, None, None, 120, 33, None, None),
-    "user1": (100, 57, 82, 34, 190, 90, 139, 63),
-    "user2": (93, 41, 59, 31, 178, 73, 120, 62),
-    "user3": (99, 42, 69, 37, 178, 79, 122, 65),
-}
 
 
 def last_fc_layers(model: nn.Module) -> list[nn.Linear]:
