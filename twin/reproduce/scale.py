@@ -38,7 +38,8 @@ class Scale:
         transfer_sessions: sessions per new user: all but the last fine-tune, the last tests.
         transfer_samples: samples per new-user session.
         ft_epochs: fine-tuning epochs (the paper's lr 1e-5, last FC layers only; the paper
-            gives no count: 1,000 is where the small scale's wrist stops improving).
+            gives no count; at the small scale, twice 1,000 epochs' optimiser travel at
+            lr 1e-3 gains nothing more).
         hri_trials: trials per scenario and policy.
         hri_policies: policies run for Table IV.
         model_seeds: training seeds per model in ``table-models`` and per sensor set in
