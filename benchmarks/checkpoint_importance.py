@@ -24,7 +24,9 @@ import torch
 from twin import seeds
 from twin.data.manifest import load_session, read_manifest
 from twin.data.windows import WindowSet
+from twin.errors import DatasetError
 from twin.estimation.checkpoint import load_checkpoint
+from twin.estimation.evaluate import session_keys_for
 from twin.fmg.layout import load_layout
 from twin.io import atomic_write_json
 from twin.reproduce.importance import (
@@ -46,15 +48,18 @@ def main() -> None:
     torch.set_num_threads(1)
     ckpt = load_checkpoint(args.checkpoint)
     record = ckpt.record
-    test_keys = record["split"]["test"]
-    trained_on = record["data"]["sessions_sha256"]
     by_key = {e.key: e for e in read_manifest(args.data).sessions}
+    trained_on = record["data"]["sessions_sha256"]
+    hint = f"pass the dataset it was trained on ({record['data']['dir']})"
+    try:
+        test_keys = session_keys_for(ckpt, list(by_key), "test")
+    except DatasetError as exc:
+        sys.exit(f"{args.data}: {str(exc).split(';')[0]}; {hint}")
     for key in test_keys:
-        if key not in by_key or by_key[key].sha256 != trained_on[key]:
+        if by_key[key].sha256 != trained_on[key]:
             sys.exit(
                 f"{args.data}: session {key} is not the one checkpoint {args.checkpoint} "
-                f"recorded (sha256 {trained_on[key][:12]}...); pass the dataset it was "
-                f"trained on ({record['data']['dir']})"
+                f"recorded (sha256 {trained_on[key][:12]}...); {hint}"
             )
     sessions = [load_session(args.data, by_key[k]) for k in test_keys]
     ws = WindowSet(sessions, ckpt.normaliser, ckpt.window, args.stride, ckpt.channels or None)

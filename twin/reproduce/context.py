@@ -196,9 +196,17 @@ class Context:
         atomic_write_json(stamp, wanted)
         return ckpt, metrics
 
+    def seeded(
+        self, key: str, model_name: str, cfg: TrainConfig, seed: int
+    ) -> tuple[Checkpoint, dict[str, Any]]:
+        """:meth:`trained` on the reference split with training seed ``seed``: the run's own
+        seed caches under ``key``, another under ``key-seedN``."""
+        folder = key if seed == self.seed else f"{key}-seed{seed}"
+        return self.trained(folder, model_name, cfg, split=self.reference_split(), seed=seed)
+
     def reference_transformer(self) -> tuple[Checkpoint, dict[str, Any]]:
         """The paper-config Transformer on all training sessions (``table-models`` trains it)."""
-        return self.trained("transformer", "transformer", self.train_config())
+        return self.seeded("transformer", "transformer", self.train_config(), self.seed)
 
     # --- output --------------------------------------------------------------------------
 

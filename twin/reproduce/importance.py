@@ -72,10 +72,10 @@ def section_shares_pct(score_pct: np.ndarray, sections: tuple[str, ...]) -> dict
     """
     positive = np.clip(np.asarray(score_pct, dtype=float), 0.0, None)
     total = positive.sum()
-    names = dict.fromkeys(sections)  # first-seen order
+    section = np.array(sections)
     return {
-        name: float(100.0 * positive[np.array(sections) == name].sum() / total) if total else 0.0
-        for name in names
+        name: float(100.0 * positive[section == name].sum() / total) if total else 0.0
+        for name in dict.fromkeys(sections)  # first-seen order
     }
 
 

@@ -39,26 +39,17 @@ def retained(score_pct: np.ndarray, threshold_pct: float) -> list[int]:
 
 
 def _seed_tests(ctx: Context, keep: list[int], seeds: list[int]) -> list[dict]:
-    """Test metrics of the Transformer on channels ``keep``, one per seed (cached models:
-    all 32 channels are ``table-models``' Transformers)."""
+    """Test metrics of the Transformer on channels ``keep``, one per seed (all 32 channels:
+    ``table-models``' cached Transformers)."""
     cfg = ctx.train_config()
-    split = ctx.reference_split()
-    tests = []
-    for seed in seeds:
-        if len(keep) == 32:
-            if seed == ctx.seed:
-                _, metrics = ctx.reference_transformer()
-            else:
-                _, metrics = ctx.trained(
-                    f"transformer-seed{seed}", "transformer", cfg, split=split, seed=seed
-                )
-        else:
-            key = "reduced-" + "-".join(str(c + 1) for c in keep)
-            key = key if seed == ctx.seed else f"{key}-seed{seed}"
-            reduced = dataclasses.replace(cfg, channels=tuple(keep))
-            _, metrics = ctx.trained(key, "transformer", reduced, split=split, seed=seed)
-        tests.append({"seed": seed, **metrics["test"]})
-    return tests
+    if len(keep) == 32:
+        key = "transformer"
+    else:
+        key = "reduced-" + "-".join(str(c + 1) for c in keep)
+        cfg = dataclasses.replace(cfg, channels=tuple(keep))
+    return [
+        {"seed": seed, **ctx.seeded(key, "transformer", cfg, seed)[1]["test"]} for seed in seeds
+    ]
 
 
 def monotone_within_sd(rows: list[dict], joint: str) -> dict:

@@ -78,7 +78,6 @@ def run(ctx: Context) -> Report:
     """Trains and evaluates every model with ``scale.model_seeds`` seeds (same data and
     split); the Table I layout beside the paper's numbers."""
     cfg = ctx.train_config()
-    split = ctx.reference_split()
     seeds = [ctx.seed + k for k in range(ctx.scale.model_seeds)]
     rows: list[dict[str, Any]] = []
     bar = tqdm(
@@ -88,11 +87,7 @@ def run(ctx: Context) -> Report:
     for name, seed in bar:
         bar.set_postfix(model=name, seed=seed)
         t0 = time.perf_counter()
-        if name == "transformer" and seed == ctx.seed:
-            ckpt, metrics = ctx.reference_transformer()
-        else:
-            key = name if seed == ctx.seed else f"{name}-seed{seed}"
-            ckpt, metrics = ctx.trained(key, name, cfg, split=split, seed=seed)
+        ckpt, metrics = ctx.seeded(name, name, cfg, seed)
         test = metrics["test"]
         run_row: dict[str, Any] = {k: float(test[k]) for k in _METRICS}
         run_row["seed"] = seed
