@@ -1,11 +1,11 @@
 """Where one estimate's time goes on the fast path: each operation of an encoder layer and
 the head timed alone, best of five, on one thread; then torch's fused attention on the same
-heads, ``forward_batch`` at a few chunk sizes against ``push``, and how often the
-optimistic softmax falls back to the stable one on a real trial's frames.
+heads, ``forward_batch`` against ``push``, and how often the optimistic softmax falls back
+to the stable one on a real trial's frames.
 
-The layer is the shipped default's first, run once on a window of the checkpoint's own
-counts distribution (``twin.estimation.bench.random_counts``), so its scores are in their
-normal range; exp is timed on a fresh copy of those scores each call.
+The layer is the shipped default's first, run once on a window of the simulated worn
+device's counts (``twin.estimation.bench.device_windows``), so its scores are in their
+normal range; exp2 is timed on a fresh copy of those scores each call.
 
 Run:  taskset -c 0 python benchmarks/estimator_ops.py
 """
@@ -20,10 +20,10 @@ import numpy as np
 import torch
 from torch.nn.functional import scaled_dot_product_attention
 
-from twin.estimation.bench import random_counts
+from twin.estimation.bench import device_windows
 from twin.estimation.blas import single_blas_thread
 from twin.estimation.checkpoint import load_checkpoint
-from twin.estimation.fast import _STABLE_STREAK, FastTST, flush_denormals
+from twin.estimation.fast import FastTST, flush_denormals
 
 
 def best_us(fn: Callable[[], object], n: int = 200, repeats: int = 5) -> float:
@@ -49,19 +49,17 @@ def stable_fallbacks(ckpt) -> str:
     motion, _ = TrialRunner().motion_for(config)
     frames = trial_frames(motion, config.seed)
     fast = FastTST(ckpt.model, ckpt.normaliser)
-    fallbacks = calls = 0
+    calls = 0
     for row in frames.counts[frames.ok]:
-        if fast.push(row) is None:
-            continue
-        calls += len(fast.layers)
-        fallbacks += sum(layer._stable_calls_left == _STABLE_STREAK for layer in fast.layers)
-    return f"{fallbacks} of {calls}"
+        if fast.push(row) is not None:
+            calls += len(fast.layers)
+    return f"{fast.n_stable_layer_calls} of {calls}"
 
 
 def main() -> None:
     ckpt = load_checkpoint("default")
     fast = FastTST(ckpt.model, ckpt.normaliser)
-    counts = random_counts(ckpt.normaliser, (fast.window + 64, 32), seed=0)
+    counts = device_windows(1, fast.window + 64, seed=0)[0]
     out: dict[str, float | str] = {}
     with single_blas_thread(), flush_denormals(), np.errstate(over="ignore", invalid="ignore"):
         for row in counts:
@@ -79,12 +77,29 @@ def main() -> None:
 
         def exp_fresh() -> None:
             np.copyto(layer.scores, scores)
+            scores_t.exp2_()
+
+        # The alternatives exp2 replaced (scores in log2 units: exp's values differ, its
+        # cost does not).
+        def torch_exp_fresh() -> None:
+            np.copyto(layer.scores, scores)
             scores_t.exp_()
+
+        def numpy_exp_fresh() -> None:
+            np.copyto(layer.scores, scores)
+            np.exp(layer.scores, out=layer.scores)
+
+        def numpy_exp2_fresh() -> None:
+            np.copyto(layer.scores, scores)
+            np.exp2(layer.scores, out=layer.scores)
 
         out["qkv_us"] = best_us(lambda: np.matmul(layer.w_qkv, x, out=layer.qkv))
         out["scores_us"] = best_us(lambda: np.matmul(k_t, q, out=layer.scores))
         out["copy_scores_us"] = best_us(lambda: np.copyto(layer.scores, scores))
-        out["exp_with_copy_us"] = best_us(exp_fresh)
+        out["torch_exp_with_copy_us"] = best_us(torch_exp_fresh)
+        out["numpy_exp_with_copy_us"] = best_us(numpy_exp_fresh)
+        out["numpy_exp2_with_copy_us"] = best_us(numpy_exp2_fresh)
+        out["exp2_with_copy_us"] = best_us(exp_fresh)
         exp_fresh()
         out["values_us"] = best_us(lambda: np.matmul(v, layer.scores, out=layer.av))
         heads = layer._per_head(layer.heads[:d], dh)
@@ -95,7 +110,7 @@ def main() -> None:
         out["ffn1_us"] = best_us(lambda: np.matmul(layer.w_1, x, out=layer.ff[:-1]))
         out["ffn2_us"] = best_us(lambda: np.matmul(layer.w_2, layer.ff, out=layer.y))
         out["layer_us"] = best_us(lambda: layer(x.copy()))
-        out["head_us"] = best_us(lambda: fast._head_mlp_1(fast._feat))
+        out["head_us"] = best_us(lambda: fast._head_mlp(fast._feat))
         # torch's fused attention on the same heads (queries, keys, values: (1, 8, 128, 4)).
         qkv_t = torch.from_numpy(layer.qkv)
         nh = layer.nh
@@ -114,11 +129,9 @@ def main() -> None:
         )
     out["stable_fallbacks_on_a_trial"] = stable_fallbacks(ckpt)
     windows = np.stack([counts[i : i + fast.window] for i in range(64)])
-    for chunk in (1, 4, 16):
-        batch = FastTST(ckpt.model, ckpt.normaliser, chunk=chunk)
-        out[f"forward_batch_chunk{chunk}_us_per_window"] = round(
-            best_us(lambda b=batch: b.forward_batch(windows), n=2, repeats=3) / len(windows), 1
-        )
+    out["forward_batch_us_per_window"] = round(
+        best_us(lambda: fast.forward_batch(windows), n=2, repeats=3) / len(windows), 1
+    )
     print(json.dumps(out, indent=2))
 
 

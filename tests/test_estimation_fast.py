@@ -62,12 +62,23 @@ def test_large_scores_take_the_stable_path():
     np.testing.assert_allclose(out, _eager(m, n, windows), atol=1e-4, rtol=0)
 
 
-@pytest.mark.parametrize("chunk", [1, 3])
-def test_batch_matches_eager(chunk):
+def test_batch_matches_eager():
     m, n = _tst(1), _normaliser()
     windows = _counts(n, (7, 128, 32), seed=2)
-    out = FastTST(m, n, chunk=chunk).forward_batch(windows)
+    out = FastTST(m, n).forward_batch(windows)
     np.testing.assert_allclose(out, _eager(m, n, windows), atol=1e-5, rtol=0)
+
+
+def test_batch_estimates_do_not_depend_on_the_batch():
+    m, n = _tst(1), _normaliser()
+    windows = _counts(n, (7, 128, 32), seed=2)
+    fast = FastTST(m, n)
+    whole = fast.forward_batch(windows)
+    assert fast.n_stable_layer_calls == 0  # the claim holds on the optimistic path
+    parts = np.concatenate([fast.forward_batch(windows[:3]), fast.forward_batch(windows[3:])])
+    one_by_one = np.stack([fast.forward(w) for w in windows])
+    np.testing.assert_array_equal(whole, parts)
+    np.testing.assert_array_equal(whole, one_by_one)
 
 
 def test_push_streams_the_last_window():

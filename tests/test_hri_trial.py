@@ -67,8 +67,9 @@ REFERENCE = Path(__file__).parent / "data" / "trial_reference.npz"
 @pytest.mark.parametrize("policy", ["oracle", "pause_resume"])
 def test_same_outcome_and_decisions_as_the_reference_loop(runner, policy):
     """Blocking trial 0 of batch seed 0, as recorded (see REFERENCE): the same summary, the
-    same action at every tick, the same path speed and mesh distance, capsule clearances
-    within 1e-12 m."""
+    same action at every tick; path speed, mesh distance and capsule clearances within
+    1e-9 (the record is bit-identical on the machine that made it, but another CPU's SIMD
+    paths in MuJoCo, BLAS and numpy round differently: 1e-14 on an AVX-512 host)."""
     from policies import make_policy
     from twin.hri.batch import trial_seed
     from twin.hri.sensing import estimate_stream_for
@@ -88,9 +89,7 @@ def test_same_outcome_and_decisions_as_the_reference_loop(runner, policy):
         assert summary[key] == expected[key], key
     log = result.log.arrays()
     np.testing.assert_array_equal(log["action"], ref[f"{tid}/action"])
-    np.testing.assert_array_equal(log["path_speed"], ref[f"{tid}/path_speed"])
-    np.testing.assert_array_equal(log["mesh_distance_m"], ref[f"{tid}/mesh_distance_m"])
-    for key in ("true_clearance_now_m", "true_clearance_ahead_m"):
-        np.testing.assert_allclose(log[key], ref[f"{tid}/{key}"], rtol=0, atol=1e-12)
+    for key in ("path_speed", "mesh_distance_m", "true_clearance_now_m", "true_clearance_ahead_m"):
+        np.testing.assert_allclose(log[key], ref[f"{tid}/{key}"], rtol=0, atol=1e-9)
     assert set(result.stage_s) >= {"physics", "control", "estimator", "policy", "ground_truth"}
     assert sum(result.stage_s.values()) <= result.wall_time_s

@@ -1,14 +1,19 @@
 """Latency and throughput measurements of the estimators (used by ``twin bench`` and
 ``benchmarks/estimation_*.py``).
 
-Inputs are random counts drawn around the checkpoint's normaliser (mean + std * N(0, 1),
-clipped to the ADC range), so the model sees inputs of realistic scale. Without a
+Latency is timed on windows of the simulated worn device's counts (one synthetic 'mixed'
+session, :func:`device_windows`), the inputs the estimator meets in a trial, and again on
+random counts drawn around the checkpoint's normaliser (mean + std * N(0, 1) per frame,
+clipped to the ADC range): white noise that a model trained on smooth signals answers with
+saturated attention, so the fast path's optimistic softmax falls back to its stable form
+there (a worst case, reported beside). Throughput uses the device's windows. Without a
 checkpoint (none trained yet), a paper-config TST initialised with the seed stands in,
 with a normaliser of mean 512 and std 100 counts: timings do not depend on the weights.
 """
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 import time
 from dataclasses import dataclass
@@ -63,6 +68,27 @@ def random_counts(normaliser: Normaliser, shape: tuple[int, ...], seed: int) -> 
     return np.clip(np.rint(counts), 0, ADC_MAX_COUNT)
 
 
+def device_windows(n_windows: int, window: int, seed: int, seconds: float = 30.0) -> np.ndarray:
+    """Windows (n_windows, window, 32) of the simulated worn device's counts, float32.
+
+    One session of ``seconds`` of synthetic 'mixed' motion through
+    :class:`twin.fmg.device.SimulatedFsrDevice` (the reference wearer, donning drawn from
+    ``seed``), cut into windows at evenly spaced starts.
+    """
+    from twin.fmg.device import SimulatedFsrDevice
+    from twin.mocap.synthetic import RATE_HZ, generate_session
+    from twin.seeds import derive
+
+    device = SimulatedFsrDevice()
+    n_frames = round(seconds * RATE_HZ)
+    if n_frames < window:
+        raise ValueError(f"{seconds} s of device frames is shorter than a {window}-frame window")
+    motion = generate_session("mixed", n_frames, derive(seed, "motion", 0), device.kinematics)
+    counts = device.record(motion, session=0, seed=seed).frames.counts
+    starts = np.linspace(0, len(counts) - window, n_windows).astype(int)
+    return np.stack([counts[s : s + window] for s in starts]).astype(np.float32)
+
+
 def _percentiles_ms(times_s: list[float]) -> tuple[float, float]:
     p50, p99 = np.percentile(np.asarray(times_s) * 1000.0, [50, 99])
     return float(p50), float(p99)
@@ -75,8 +101,10 @@ def latency(
     mvts_transformer-style reference, :mod:`twin.estimation.reference`), the fast path,
     and ONNX Runtime.
 
-    Each path runs ``n`` windows after a warm-up, in this one process and run. Eager and
-    ONNX get pre-normalised tensors; the fast path takes raw counts (normaliser folded).
+    Each path runs ``n`` windows after a warm-up, in this one process and run, cycling over
+    64 windows of the simulated device (:func:`device_windows`, drawn with ``seed``). Eager
+    and ONNX get pre-normalised tensors; the fast path takes raw counts (normaliser folded).
+    The fast path is timed again on 64 random-count windows (the module docstring).
 
     Returns:
         ``eager_p50_ms``, ``eager_p99_ms``, ``fast_p50_ms``, ``fast_p99_ms``,
@@ -86,14 +114,18 @@ def latency(
         ``model``, ``fast_max_abs_diff_m`` (fast against eager over the windows),
         ``fast_cpu_p50_ms``, ``fast_cpu_p99_ms`` (the fast path's thread CPU time per
         window), ``flops_per_window``, ``gemm_gflops`` (one thread, float32, best of 50
-        256-cubed matmuls) and ``floor_ms`` (the one divided by the other).
+        256-cubed matmuls), ``floor_ms`` (the one divided by the other), ``inputs``,
+        ``seed``, ``fast_stable_share`` (share of the fast path's timed layer calls that
+        fell back to the stable softmax) and the same on random counts:
+        ``fast_random_p50_ms``, ``fast_random_p99_ms``, ``fast_random_stable_share``.
     """
     torch.set_num_threads(1)
     bm = bench_model(checkpoint, seed)
     ckpt = bm.ckpt
     if not isinstance(ckpt.model, transformer.Model):
         raise CheckpointError(f"the fast path is for the transformer, not {ckpt.name}")
-    windows = random_counts(ckpt.normaliser, (64, ckpt.window, N_CHANNELS), seed)
+    windows = device_windows(64, ckpt.window, seed)
+    noise = random_counts(ckpt.normaliser, windows.shape, seed).astype(np.float32)
     x_norm = torch.from_numpy(ckpt.normaliser.counts(windows))
     fast = FastTST(ckpt.model, ckpt.normaliser)
     model = ckpt.model.eval()
@@ -118,16 +150,33 @@ def latency(
         eager_out = ckpt.normaliser.pose_m(model(x_norm).numpy())
         reference_t = run(lambda i: reference(x_norm[i : i + 1]))
     fast_fn = lambda i: fast.forward(windows[i])  # noqa: E731
-    fast_t = run(fast_fn)
+
+    def timed_with_stable_share(fn: Any) -> tuple[list[float], float]:
+        calls_before = fast.n_stable_layer_calls
+        times = run(fn)
+        layer_calls = (n + 50) * len(fast.layers)
+        return times, (fast.n_stable_layer_calls - calls_before) / layer_calls
+
+    fast_t, stable_share = timed_with_stable_share(fast_fn)
     fast_cpu = cpu_times[id(fast_fn)]
     fast_out = np.stack([fast.forward(w) for w in windows])
-    out: dict[str, Any] = {"model": bm.label, "threads": 1, "n": n}
+    random_t, random_stable_share = timed_with_stable_share(lambda i: fast.forward(noise[i]))
+    out: dict[str, Any] = {
+        "model": bm.label,
+        "threads": 1,
+        "n": n,
+        "inputs": "simulated device, synthetic:mixed",
+        "seed": seed,
+    }
     out["eager_p50_ms"], out["eager_p99_ms"] = _percentiles_ms(eager_t)
     out["fast_p50_ms"], out["fast_p99_ms"] = _percentiles_ms(fast_t)
     # On a machine shared with other jobs the wall time holds their time slices too; the
     # thread's CPU time does not.
     out["fast_cpu_p50_ms"], out["fast_cpu_p99_ms"] = _percentiles_ms(fast_cpu)
     out["reference_eager_p50_ms"], out["reference_eager_p99_ms"] = _percentiles_ms(reference_t)
+    out["fast_stable_share"] = stable_share
+    out["fast_random_p50_ms"], out["fast_random_p99_ms"] = _percentiles_ms(random_t)
+    out["fast_random_stable_share"] = random_stable_share
     if onnx_dir is not None:
         session = onnx_session(export_onnx(model, Path(onnx_dir) / "model.onnx", ckpt.window))
         xs = x_norm.numpy()
@@ -153,18 +202,21 @@ def throughput(
 ) -> dict[str, Any]:
     """Offline windows per second on ``threads`` threads: eager batched, and the fast path.
 
-    The fast path splits the windows into ``threads`` parts, each on its own
-    :class:`FastTST` in a forked worker process (one BLAS and torch thread each; Python
-    threads would serialise on the GIL between the many small numpy calls).
+    The windows are those of one simulated device session (:func:`device_windows`, one per
+    start, as ``twin evaluate`` cuts a session). The fast path splits them into ``threads``
+    parts, each on its own :class:`FastTST` in a forked worker process (one BLAS and torch
+    thread each; Python threads would serialise on the GIL between the many small numpy
+    calls) that inherits the windows, as ``twin evaluate --threads N`` does.
 
     Returns:
         ``eager_windows_per_s``, ``fast_windows_per_s``, ``threads``, ``n_windows``,
-        ``batch``, ``model``.
+        ``batch``, ``model``, ``inputs``, ``seed``.
     """
     torch.set_num_threads(threads)
     bm = bench_model(checkpoint, seed)
     ckpt = bm.ckpt
-    windows = random_counts(ckpt.normaliser, (n_windows, ckpt.window, N_CHANNELS), seed)
+    seconds = (n_windows + ckpt.window - 1) / 100.0
+    windows = device_windows(n_windows, ckpt.window, seed, seconds=seconds)
     x_norm = torch.from_numpy(ckpt.normaliser.counts(windows))
     model = ckpt.model.eval()
     with torch.inference_mode():
@@ -178,30 +230,40 @@ def throughput(
         "threads": threads,
         "n_windows": n_windows,
         "batch": batch,
+        "inputs": "simulated device, synthetic:mixed",
+        "seed": seed,
         "eager_windows_per_s": n_windows / eager_s,
     }
     if isinstance(model, transformer.Model):
-        out["fast_windows_per_s"] = _fast_throughput(ckpt, windows.astype(np.float32), threads)
+        out["fast_windows_per_s"] = _fast_throughput(ckpt, windows, threads, batch)
     return out
 
 
-_worker_ckpt: Checkpoint | None = None
+# What forked workers of _fast_throughput read (set before the fork, inherited, not pickled).
+_forked: tuple[Checkpoint, np.ndarray, int] | None = None
 
 
-def _fast_part(part: np.ndarray) -> np.ndarray:
+def _fast_part(bounds: tuple[int, int]) -> int:
     torch.set_num_threads(1)
-    if _worker_ckpt is None:
+    if _forked is None:
         raise RuntimeError("_fast_part runs in workers forked by _fast_throughput")
-    model = cast(transformer.Model, _worker_ckpt.model)  # checked by the caller
-    return FastTST(model, _worker_ckpt.normaliser).forward_batch(part)
+    ckpt, windows, batch = _forked
+    fast = FastTST(cast(transformer.Model, ckpt.model), ckpt.normaliser)  # checked by the caller
+    for start in range(bounds[0], bounds[1], batch):
+        fast.forward_batch(windows[start : min(start + batch, bounds[1])])
+    return bounds[1] - bounds[0]
 
 
-def _fast_throughput(ckpt: Checkpoint, windows: np.ndarray, workers: int) -> float:
+def _fast_throughput(ckpt: Checkpoint, windows: np.ndarray, workers: int, batch: int) -> float:
     """Windows/s of the fast path over ``workers`` forked processes (pool start excluded)."""
-    global _worker_ckpt
-    _worker_ckpt = ckpt
-    with multiprocessing.get_context("fork").Pool(workers) as pool:
-        pool.map(_fast_part, [windows[:4]] * workers)  # warm up every worker
-        t0 = time.perf_counter()
-        pool.map(_fast_part, np.array_split(windows, workers))
-        return len(windows) / (time.perf_counter() - t0)
+    global _forked
+    _forked = (ckpt, windows, batch)
+    edges = np.linspace(0, len(windows), workers + 1).astype(int)
+    try:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            pool.map(_fast_part, [(0, 4)] * workers)  # warm up every worker
+            t0 = time.perf_counter()
+            done = pool.map(_fast_part, [(int(a), int(b)) for a, b in itertools.pairwise(edges)])
+            return sum(done) / (time.perf_counter() - t0)
+    finally:
+        _forked = None

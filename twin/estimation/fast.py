@@ -9,17 +9,17 @@ of ones in the activations; eval-mode batch norm into the preceding matmul plus 
 per-feature scale of the residual; both pose heads into one block-diagonal MLP; the pose
 de-normalisation into the last layer.
 
-Softmax, over 8 x 128 x 128 scores the bulk of the work, costs one exp pass (after a floor
-that keeps exp out of the subnormal range): the row sums
-come out of the values matmul from a row of ones appended to each head's V^T (a zero
-weight row with bias 1), and the max subtraction is left out, optimistically: softmax is
-shift-invariant, so without overflow the result is the same. The row sums then show
+Softmax, over 8 x 128 x 128 scores the bulk of the work, costs one exp2 pass: log2(e) is
+folded into the queries with 1/sqrt(d_head), so exp2 of the scores is exp of the model's
+(exp2 is 2-4x cheaper than exp in both numpy and torch on AVX2 and AVX-512 machines). The
+row sums come out of the values matmul from a row of ones appended to each head's V^T (a
+zero weight row with bias 1), and the max subtraction is left out, optimistically: softmax
+is shift-invariant, so without overflow the result is the same. The row sums then show
 whether anything overflowed (not finite) or a row underflowed (sum ~ 0); only then is the
 layer's attention redone in the stable form (and the next 64 calls go straight to it),
-with the shifted scores clipped at -60 so that exp never produces subnormals (which x86
-computes ~100x slower). exp and the row max run as torch kernels on the same memory
-(2-7x faster than numpy's); one scores buffer serves both layers so that it and the 1 MB
-head weights stay in L2.
+with the shifted scores clipped at -86 so that exp2 never produces subnormals (which x86
+computes ~100x slower). exp2 and the row max run as torch kernels on the same memory; one
+scores buffer serves both layers so that it and the 1 MB head weights stay in L2.
 
 Streaming (:meth:`FastTST.push`): each new frame's input projection is computed once and
 kept in a double-length ring buffer, so the window is always one contiguous slice.
@@ -39,13 +39,13 @@ from twin.data.normalise import Normaliser
 from twin.estimation import transformer
 from twin.estimation.blas import single_blas_thread
 
-# A row whose unshifted exp sums below this (or overflows) is redone in the stable form.
+# A row whose unshifted exp2 sums below this (or overflows) is redone in the stable form.
 _MIN_ROW_SUM = 1e-30
 # After a fallback, this many calls go straight to the stable form before trying again.
 _STABLE_STREAK = 64
-# After the max subtraction, scores below this add < 1e-26 to a row sum of >= 1: clipping
-# them changes nothing in float32 and keeps exp out of the subnormal range.
-_EXP_FLOOR = -60.0
+# After the max subtraction, scores (log2 units) below this add < 1.3e-26 to a row sum of
+# >= 1: clipping them changes nothing in float32 and keeps exp2 out of the subnormal range.
+_EXP2_FLOOR = -86.0
 
 F32 = np.float32
 
@@ -54,7 +54,7 @@ F32 = np.float32
 def flush_denormals() -> Iterator[None]:
     """Runs the body with subnormal floats flushed to zero (FTZ/DAZ) on this thread.
 
-    exp of a score below ln(FLT_MIN) = -87.3 is then 0 instead of a subnormal (which x86
+    exp2 of a score below log2(FLT_MIN) = -126 is then 0 instead of a subnormal (which x86
     computes ~100x slower); such an entry adds < 1.2e-38 to a row sum, and a row whose sum
     falls below ``_MIN_ROW_SUM`` is redone in the stable form anyway. Scoped to the
     forward: the simulation in the same thread keeps IEEE subnormals.
@@ -83,21 +83,20 @@ def _with_bias(w: np.ndarray, b: np.ndarray) -> np.ndarray:
 class _Layer:
     """One encoder layer's fused weights and preallocated buffers (transposed layout).
 
-    Activations are (features, n_windows * H): the columns of ``n_windows`` windows side
-    by side, so that the projections run as one matmul for all of them.
+    Activations are (features, H): one window's columns.
     """
 
-    def __init__(
-        self, layer: torch.nn.Module, window: int, n_windows: int, scores: np.ndarray
-    ) -> None:
+    def __init__(self, layer: torch.nn.Module, window: int, scores: np.ndarray) -> None:
         d = layer.attn.qkv.in_features
         nh = layer.attn.n_heads
         dh = d // nh
-        cols = n_windows * window
+        cols = window
         w_qkv = _np(layer.attn.qkv.weight)  # (3d, d): rows [q; k; v], head-major
         b_qkv = _np(layer.attn.qkv.bias)
-        w_qkv[:d] /= math.sqrt(dh)
-        b_qkv[:d] /= math.sqrt(dh)
+        # Scores in log2 units: exp2(s * log2(e)) = exp(s).
+        q_scale = math.log2(math.e) / math.sqrt(dh)
+        w_qkv[:d] *= q_scale
+        b_qkv[:d] *= q_scale
         # V^T of each head gets a row of ones below it (zero weights, bias 1).
         w_v = np.zeros((nh, dh + 1, d))
         b_v = np.ones((nh, dh + 1))
@@ -117,32 +116,35 @@ class _Layer:
         self.w_1 = _with_bias(_np(layer.ffn.lin1.weight), _np(layer.ffn.lin1.bias))
         self.w_2 = _with_bias(w_2 * s2[:, None], b_2 * s2 + c2)
         self.s2 = s2[:, None].astype(F32)
-        self.d, self.nh, self.dh, self.nw, self.h = d, nh, dh, n_windows, window
+        self.d, self.nh, self.dh, self.h = d, nh, dh, window
         self.qkv = np.empty((self.w_qkv.shape[0], cols), F32)
-        self.scores = scores  # (heads, windows, key, query), shared by the layers
-        self.av = np.empty((nh, n_windows, dh + 1, window), F32)
+        self.scores = scores  # (heads, 1, key, query), shared by the layers
+        self.av = np.empty((nh, 1, dh + 1, window), F32)
         self.heads = np.ones((d + 1, cols), F32)  # last row stays 1 (bias)
         self.ff = np.ones((self.w_1.shape[0] + 1, cols), F32)  # last row stays 1 (bias)
+        self._ff_t = torch.from_numpy(self.ff[:-1])  # torch's relu_: 1 us, numpy's 5
         self.y = np.empty((d, cols), F32)
-        self.row_max = np.empty((nh, n_windows, 1, window), F32)
+        self.row_max = np.empty((nh, 1, 1, window), F32)
         self._scores_t = torch.from_numpy(self.scores)
         self._row_max_t = torch.from_numpy(self.row_max)
         self._stable_calls_left = 0
+        self.n_stable_calls = 0  # calls that ran the stable form (diagnostics)
 
     def _per_head(self, rows: np.ndarray, n: int) -> np.ndarray:
-        """(heads * n, windows * H) rows -> (heads, windows, n, H) view."""
-        return rows.reshape(self.nh, n, self.nw, self.h).transpose(0, 2, 1, 3)
+        """(heads * n, H) rows -> (heads, 1, n, H) view."""
+        return rows.reshape(self.nh, 1, n, self.h)
 
     def _stable_softmax_av(self, q: np.ndarray, k_t: np.ndarray, v: np.ndarray) -> None:
+        self.n_stable_calls += 1
         np.matmul(k_t, q, out=self.scores)
         torch.amax(self._scores_t, dim=2, keepdim=True, out=self._row_max_t)
         self.scores -= self.row_max
-        np.maximum(self.scores, _EXP_FLOOR, out=self.scores)
-        self._scores_t.exp_()
+        np.maximum(self.scores, _EXP2_FLOOR, out=self.scores)
+        self._scores_t.exp2_()
         np.matmul(v, self.scores, out=self.av)
 
     def __call__(self, x: np.ndarray) -> None:
-        """x (d + 1, windows * H) float32 with a last row of ones, updated in place."""
+        """x (d + 1, H) float32 with a last row of ones, updated in place."""
         d, dh = self.d, self.dh
         np.matmul(self.w_qkv, x, out=self.qkv)
         q = self._per_head(self.qkv[:d], dh)  # Q^T (heads, windows, dh, H)
@@ -153,12 +155,12 @@ class _Layer:
             self._stable_softmax_av(q, k_t, v)
         else:
             np.matmul(k_t, q, out=self.scores)
-            # Optimistic exp without the max subtraction; its row sums (the last row of
-            # av) show whether any score overflowed or a whole row underflowed. exp of
-            # anything below ln(FLT_MIN) is subnormal, which x86 computes ~100x slower
+            # Optimistic exp2 without the max subtraction; its row sums (the last row of
+            # av) show whether any score overflowed or a whole row underflowed. exp2 of
+            # anything below log2(FLT_MIN) is subnormal, which x86 computes ~100x slower
             # (trained weights on real windows go there often): the caller runs this with
             # denormals flushed to zero (:func:`flush_denormals`), so one pass suffices.
-            self._scores_t.exp_()
+            self._scores_t.exp2_()
             np.matmul(v, self.scores, out=self.av)  # (.., dh + 1, H); last row: sums
             # One sum carries any inf/NaN of av; min(row sums) any underflowed row.
             sums_min = self.av[:, :, dh].min()
@@ -172,7 +174,7 @@ class _Layer:
         xd *= self.s1
         xd += self.y
         np.matmul(self.w_1, x, out=self.ff[:-1])
-        np.maximum(self.ff, 0.0, out=self.ff)
+        self._ff_t.relu_()
         np.matmul(self.w_2, self.ff, out=self.y)
         xd *= self.s2
         xd += self.y
@@ -193,15 +195,18 @@ class FastTST:
     """Numpy float32 forward of a trained :class:`twin.estimation.transformer.Model`.
 
     Takes raw ADC counts (the normaliser is folded in) and returns the pose in metres.
+    Every window runs the same batch-1 sequence of operations, so :meth:`forward` and
+    :meth:`forward_batch` give a window the same estimate bit for bit, whatever batch it
+    comes in, while no layer falls back to the stable softmax (a fallback's streak carries
+    over calls; the two forms differ by float32 rounding). :meth:`push` differs from them
+    by rounding too: it projects each frame once, as it arrives.
 
     Args:
         model: the TST (read once; later changes to it are not seen).
         normaliser: the checkpoint's frozen normaliser.
-        chunk: windows per encoder pass of :meth:`forward_batch` (one pass's scores
-            take chunk x 512 KB; more than 1 showed no gain on the 2 MB-L2 machine).
     """
 
-    def __init__(self, model: transformer.Model, normaliser: Normaliser, chunk: int = 1) -> None:
+    def __init__(self, model: transformer.Model, normaliser: Normaliser) -> None:
         if not isinstance(model, transformer.Model):
             raise TypeError(f"FastTST needs a transformer.Model, got {type(model).__name__}")
         d = model.d_model
@@ -212,16 +217,11 @@ class FastTST:
         b_in = _np(model.project_inp.bias) * scale
         inv_std = 1.0 / normaliser.counts_std
         self.w_in = (w_in * inv_std[None, :]).astype(F32)
-        self.b_in = (b_in - w_in @ (normaliser.counts_mean * inv_std)).astype(F32)
-        self.pos_t = _np(model.pos).T.astype(F32)  # (d, H)
-        n_heads = model.cfg.n_heads
-        self.chunk = chunk
-        one = np.empty((n_heads, 1, window, window), F32)
-        self.layers = [_Layer(layer, window, 1, one) for layer in model.layers]
-        self.batch_layers = self.layers
-        if chunk > 1:
-            many = np.empty((n_heads, chunk, window, window), F32)
-            self.batch_layers = [_Layer(layer, window, chunk, many) for layer in model.layers]
+        b_in = b_in - w_in @ (normaliser.counts_mean * inv_std)
+        # The input bias and the positional encoding, one (d, H) term.
+        self.pos_bias = (_np(model.pos).T + b_in[:, None]).astype(F32)
+        scores = np.empty((model.cfg.n_heads, 1, window, window), F32)
+        self.layers = [_Layer(layer, window, scores) for layer in model.layers]
         el, wr = _linears(model.elbow_head), _linears(model.wrist_head)
         if len(el) != len(wr):
             raise ValueError("elbow and wrist heads must have the same depth")
@@ -235,52 +235,57 @@ class FastTST:
         # y_m = y * std + mean, folded into the last layer.
         ws[-1] = ws[-1] * normaliser.pose_std_m
         bs[-1] = bs[-1] * normaliser.pose_std_m + normaliser.pose_mean_m
-        self.head_w = [np.ascontiguousarray(w, dtype=F32) for w in ws]
+        # (out, in): matrix-vector products, 15 % faster than f @ W for the 1 MB first layer.
+        self.head_w = [np.ascontiguousarray(w.T, dtype=F32) for w in ws]
         self.head_b = [b.astype(F32) for b in bs]
         self._x = np.ones((d + 1, window), F32)  # last row stays 1 (bias)
-        self._xb = np.ones((d + 1, chunk * window), F32)
         self._ring = np.zeros((d, 2 * window), F32)
         self._feat = np.empty(d * window, F32)
-        self._head_out = [np.empty(w.shape[1], F32) for w in self.head_w]
+        self._x_t = torch.from_numpy(self._x[:d])
+        self._feat_t = torch.from_numpy(self._feat.reshape(d, window))
+        self._head_out = [np.empty(w.shape[0], F32) for w in self.head_w]
         self._frame = np.empty(self.w_in.shape[1], F32)
         self._col = np.empty(d, F32)
         self._head = 0
         self.n_pushed = 0
 
     def _encode_and_head(self) -> np.ndarray:
+        """The encoder on ``self._x`` (its input projection in place) and the head: the
+        pose (6,). The caller holds :func:`single_blas_thread`."""
         x = self._x
         # An overflow in the optimistic softmax is detected and redone, not an error.
         with np.errstate(over="ignore", invalid="ignore"), flush_denormals():
             for layer in self.layers:
                 layer(x)
-        np.maximum(x[: self.d], 0.0, out=self._feat.reshape(self.d, self.window))
-        return self._head_mlp_1(self._feat).copy()
+        torch.clamp_min(self._x_t, 0.0, out=self._feat_t)
+        return self._head_mlp(self._feat).copy()
 
-    def _head_mlp_1(self, h: np.ndarray) -> np.ndarray:
-        """:meth:`_head_mlp` for one window, into preallocated buffers."""
+    def _head_mlp(self, h: np.ndarray) -> np.ndarray:
+        """Flattened features (d * H,) -> pose (6,), in a preallocated buffer."""
         last = len(self.head_w) - 1
         for i, (w, b, out) in enumerate(zip(self.head_w, self.head_b, self._head_out, strict=True)):
-            np.matmul(h, w, out=out)
+            np.matmul(w, h, out=out)
             out += b
             if i < last:
                 np.maximum(out, 0.0, out=out)
             h = out
         return h
 
-    def _head_mlp(self, h: np.ndarray) -> np.ndarray:
-        """Flattened features (..., d * H) -> pose (..., 6)."""
-        last = len(self.head_w) - 1
-        for i, (w, b) in enumerate(zip(self.head_w, self.head_b, strict=True)):
-            h = h @ w
-            h += b
-            if i < last:
-                np.maximum(h, 0.0, out=h)
-        return h
+    def _project(self, counts: np.ndarray) -> None:
+        """One window of raw counts (H, 32) -> the encoder's input in ``self._x``."""
+        xd = self._x[: self.d]
+        np.matmul(self.w_in, np.asarray(counts, dtype=F32).T, out=xd)
+        xd += self.pos_bias
+
+    @property
+    def n_stable_layer_calls(self) -> int:
+        """Layer calls that ran the stable softmax so far."""
+        return sum(layer.n_stable_calls for layer in self.layers)
 
     def flops(self) -> int:
         """Multiply-adds x 2 of one window's matmuls (input projection, both layers'
         projections, scores, values, feed-forward, head): what :func:`gemm_rate_flops`
-        turns into a latency floor. The exp and the elementwise passes are not counted."""
+        turns into a latency floor. The exp2 and the elementwise passes are not counted."""
         h, d = self.window, self.d
         total = 2 * d * self.w_in.shape[1] * h
         for layer in self.layers:
@@ -295,34 +300,22 @@ class FastTST:
     def forward(self, counts: np.ndarray) -> np.ndarray:
         """One window of raw counts (H, 32) -> pose (6,) in metres, float32."""
         with single_blas_thread():
-            xd = self._x[: self.d]
-            np.matmul(self.w_in, np.asarray(counts, dtype=F32).T, out=xd)
-            xd += self.pos_t
-            xd += self.b_in[:, None]
+            self._project(counts)
             return self._encode_and_head()
 
     def forward_batch(self, counts: np.ndarray) -> np.ndarray:
         """Windows of raw counts (B, H, 32) -> poses (B, 6) in metres, float32.
 
-        The encoder runs ``chunk`` windows at a time; the head runs on all B at once.
+        One window at a time, as :meth:`forward` (more windows a pass gained nothing on
+        the 2 MB-L2 machine, and a batched head's GEMM would round a window's estimate
+        differently with the batch it comes in).
         """
-        counts = np.asarray(counts, dtype=F32)
-        n, h, d, c = len(counts), self.window, self.d, self.chunk
-        feats = np.empty((n, d, h), F32)
-        xd = self._xb[:d].reshape(d, c, h)
-        with single_blas_thread(), np.errstate(over="ignore", invalid="ignore"), flush_denormals():
-            for start in range(0, n, c):
-                part = counts[start : start + c]
-                m = len(part)
-                if m < c:  # the last, short chunk: pad with copies of its first window
-                    part = np.concatenate([part, np.repeat(part[:1], c - m, axis=0)])
-                np.matmul(self.w_in, part.transpose(0, 2, 1), out=xd.transpose(1, 0, 2))
-                xd += self.pos_t[:, None, :]
-                xd += self.b_in[:, None, None]
-                for layer in self.batch_layers:
-                    layer(self._xb)
-                np.maximum(xd.transpose(1, 0, 2)[:m], 0.0, out=feats[start : start + m])
-            return self._head_mlp(feats.reshape(n, -1))
+        out = np.empty((len(counts), 6), F32)
+        with single_blas_thread():
+            for i, window in enumerate(counts):
+                self._project(window)
+                out[i] = self._encode_and_head()
+        return out
 
     def push(self, counts: np.ndarray) -> np.ndarray | None:
         """Streams one frame of raw counts (32,); the pose (6,) once H frames are in.
@@ -332,7 +325,6 @@ class FastTST:
         """
         self._frame[:] = counts
         col = np.matmul(self.w_in, self._frame, out=self._col)
-        col += self.b_in
         i = self._head
         self._ring[:, i] = col
         self._ring[:, i + self.window] = col
@@ -341,7 +333,7 @@ class FastTST:
         if self.n_pushed < self.window:
             return None
         start = i + 1
-        np.add(self._ring[:, start : start + self.window], self.pos_t, out=self._x[: self.d])
+        np.add(self._ring[:, start : start + self.window], self.pos_bias, out=self._x[: self.d])
         with single_blas_thread():
             return self._encode_and_head()
 
