@@ -3,6 +3,7 @@
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -67,6 +68,41 @@ def test_report_json_has_table_iv_fields(tmp_path):
     for key in ("trials", "stop_needed", "success", "missed_stop", "unnecessary_stop", "contacts"):
         assert key in rows[0]
     assert (tmp_path / "report.md").read_text().startswith("| scenario")
+
+
+def test_report_pools_the_trials_estimate_errors():
+    from twin.hri.report import markdown, table
+
+    base = {"scenario": "natural", "policy": "pause_resume", "stop_needed": True, "contacts": 0}
+    base |= {"outcome": "success", "time_paused_s": 1.0, "min_true_distance_mm": 40.0}
+    trials = [
+        base | {"elbow_estimate_rmse_mm": 30.0, "wrist_estimate_rmse_mm": 60.0},
+        base | {"elbow_estimate_rmse_mm": 40.0, "wrist_estimate_rmse_mm": 80.0},
+        base,  # a summary from before the field: left out, not counted as 0
+    ]
+    (row,) = table(trials)
+    assert row["elbow_estimate_rmse_mm"] == round(np.sqrt((30.0**2 + 40.0**2) / 2), 1)
+    assert row["wrist_estimate_rmse_mm"] == round(np.sqrt((60.0**2 + 80.0**2) / 2), 1)
+    assert row["wrist_estimate_rmse_near_mm"] is None
+    assert "| 35 / 71 |  |" in markdown([row])
+
+
+def test_report_counts_short_and_touching_missed_stops():
+    from twin.hri.report import SHORT_MISS_TICKS, table
+
+    base = {"scenario": "blocking", "policy": "pause_resume", "stop_needed": True}
+    base |= {"time_paused_s": 0.0, "min_true_distance_mm": 10.0, "outcome": "missed_stop"}
+    trials = [
+        base | {"missed_ticks": SHORT_MISS_TICKS - 1, "contacts": 0},
+        base | {"missed_ticks": SHORT_MISS_TICKS, "contacts": 3},
+        base | {"outcome": "success", "missed_ticks": 0, "contacts": 5},  # stopped, touched
+    ]
+    (row,) = table(trials)
+    assert (row["missed_stop"], row["missed_stops_short"], row["missed_stops_with_contact"]) == (
+        2,
+        1,
+        1,
+    )
 
 
 def test_unknown_scenario_is_refused_before_any_worker_starts():

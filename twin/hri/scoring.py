@@ -16,6 +16,11 @@ Definitions (all on the true arm, the same capsule model the policies use):
   ``HAZARD_MARGIN_S`` (0.5 s) before or after. The margins leave a policy room for the
   hysteresis and dwell any pause/resume rule needs.
 - success: neither. One outcome per trial, in that order of precedence.
+
+Beside the verdict, :func:`estimate_rmse_mm` gives the estimator's error in the trial: the
+elbow's and wrist's RMS distance from the true joints over the ticks after the pre-roll
+that had an estimate, and over those where the true arm was within ``NEAR_M`` of the
+robot (the ticks whose decisions the outcome turns on).
 """
 
 from __future__ import annotations
@@ -34,6 +39,8 @@ MOVING_SPEED = 0.05
 MIN_SPURIOUS_STOP_S = 0.30
 HAZARD_MARGIN_S = 0.50
 CLEAR_MARGIN_M = 0.050
+#: Estimate errors "near" the robot: ticks with the true arm within twice the clearance.
+NEAR_M = 2 * CLEARANCE_M
 
 OUTCOMES = ("success", "missed_stop", "unnecessary_stop")
 #: The paper's Table IV names for the same outcomes.
@@ -141,3 +148,39 @@ def score_trial(
         else float("inf"),
         time_paused_s=float(stopped.sum()) * dt_s,
     )
+
+
+def estimate_rmse_mm(
+    live: np.ndarray,
+    true_elbow_m: np.ndarray,
+    true_wrist_m: np.ndarray,
+    est_elbow_m: np.ndarray,
+    est_wrist_m: np.ndarray,
+    true_clearance_now_m: np.ndarray,
+) -> dict[str, float | None]:
+    """The estimator's RMS error in one trial (mm), from per-tick arrays.
+
+    Args:
+        live: ticks after the pre-roll.
+        true_elbow_m, true_wrist_m, est_elbow_m, est_wrist_m: (T, 3) joints in the world
+            frame; the estimates NaN where there was none.
+        true_clearance_now_m: true arm to the robot's body (capsules).
+
+    Returns:
+        ``elbow_estimate_rmse_mm``, ``wrist_estimate_rmse_mm`` over the live ticks with an
+        estimate, ``elbow_estimate_rmse_near_mm``, ``wrist_estimate_rmse_near_mm`` over
+        those within :data:`NEAR_M`; None where no tick qualifies (a policy without an
+        estimate, an arm that never came near).
+    """
+    has_estimate = live & np.isfinite(est_wrist_m).all(axis=1) & np.isfinite(est_elbow_m).all(1)
+    near = has_estimate & (true_clearance_now_m < NEAR_M)
+    out: dict[str, float | None] = {}
+    for suffix, mask in (("", has_estimate), ("_near", near)):
+        for joint, est, true in (
+            ("elbow", est_elbow_m, true_elbow_m),
+            ("wrist", est_wrist_m, true_wrist_m),
+        ):
+            err = np.linalg.norm(est[mask] - true[mask], axis=1)
+            value = float(np.sqrt(np.mean(err**2))) * 1000.0 if len(err) else None
+            out[f"{joint}_estimate_rmse{suffix}_mm"] = None if value is None else round(value, 1)
+    return out

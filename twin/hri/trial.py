@@ -33,7 +33,7 @@ from twin.fmg.layout import attach_fmg_device
 from twin.frames import N_CHANNELS
 from twin.hri.control import apply_decision, decide, hand_speed_for, observe
 from twin.hri.scenarios import PREROLL_S, scenario_motion
-from twin.hri.scoring import GT_HORIZON_S, TrialScore, score_trial
+from twin.hri.scoring import GT_HORIZON_S, TrialScore, estimate_rmse_mm, score_trial
 from twin.scene.sim import WorkstationSim
 from twin.scene.task import PickAndPlaceTask
 from twin.scene.workstation import CONTROL_DT_S, Workstation
@@ -152,6 +152,22 @@ class TrialResult:
     #: device's frames computed before it and the recording after it are the caller's).
     stage_s: dict[str, float] = field(default_factory=dict)
 
+    def estimate_rmse_mm(self) -> dict[str, float | None]:
+        """The estimator's error in this trial (:func:`twin.hri.scoring.estimate_rmse_mm`)."""
+        log = self.log  # an edited copy may hold lists of rows
+
+        def rows(v: object) -> np.ndarray:
+            return np.asarray(v, dtype=float)
+
+        return estimate_rmse_mm(
+            ~np.asarray(log.in_preroll, dtype=bool),
+            rows(log.true_elbow_m),
+            rows(log.true_wrist_m),
+            rows(log.est_elbow_m),
+            rows(log.est_wrist_m),
+            rows(log.true_clearance_now_m),
+        )
+
     def summary(self) -> dict:
         c = self.config
         return {
@@ -166,6 +182,7 @@ class TrialResult:
             "completion_time_s": None
             if self.completion_time_s is None
             else round(self.completion_time_s, 2),
+            **self.estimate_rmse_mm(),
             "wall_time_s": round(self.wall_time_s, 3),
         }
 
