@@ -75,7 +75,7 @@ def main() -> None:
         scores = layer.scores.copy()
         scores_t = torch.from_numpy(layer.scores)
 
-        def exp_fresh() -> None:
+        def exp2_fresh() -> None:
             np.copyto(layer.scores, scores)
             scores_t.exp2_()
 
@@ -99,8 +99,8 @@ def main() -> None:
         out["torch_exp_with_copy_us"] = best_us(torch_exp_fresh)
         out["numpy_exp_with_copy_us"] = best_us(numpy_exp_fresh)
         out["numpy_exp2_with_copy_us"] = best_us(numpy_exp2_fresh)
-        out["exp2_with_copy_us"] = best_us(exp_fresh)
-        exp_fresh()
+        out["exp2_with_copy_us"] = best_us(exp2_fresh)
+        exp2_fresh()
         out["values_us"] = best_us(lambda: np.matmul(v, layer.scores, out=layer.av))
         heads = layer._per_head(layer.heads[:d], dh)
         out["divide_us"] = best_us(

@@ -16,6 +16,6 @@ def test_oracle_trial_is_timed_by_stage():
     assert t["stage_s"]["device"] == 0.0  # the oracle wears no sensing in the loop
     assert sum(t["stage_s"].values()) <= t["wall_s"] * 1.01 + 1e-3
     assert 20.0 < t["simulated_s"] <= 31.5
-    # From the unrounded times: wall_s is rounded to 1 ms, 0.3 % of a 0.35 s trial.
+    # Computed from the unrounded times; wall_s is rounded to 1 ms (0.14 % of a 0.35 s trial).
     ratio = t["simulated_s"] / t["wall_s"]
     assert t["realtime_factor"] == pytest.approx(ratio, rel=0.0005 / t["wall_s"] + 1e-3)

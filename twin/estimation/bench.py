@@ -215,7 +215,9 @@ def throughput(
     torch.set_num_threads(threads)
     bm = bench_model(checkpoint, seed)
     ckpt = bm.ckpt
-    seconds = (n_windows + ckpt.window - 1) / 100.0
+    from twin.mocap.synthetic import RATE_HZ
+
+    seconds = (n_windows + ckpt.window - 1) / RATE_HZ  # one window per start
     windows = device_windows(n_windows, ckpt.window, seed, seconds=seconds)
     x_norm = torch.from_numpy(ckpt.normaliser.counts(windows))
     model = ckpt.model.eval()

@@ -11,7 +11,8 @@ de-normalisation into the last layer.
 
 Softmax, over 8 x 128 x 128 scores the bulk of the work, costs one exp2 pass: log2(e) is
 folded into the queries with 1/sqrt(d_head), so exp2 of the scores is exp of the model's
-(exp2 is 2-4x cheaper than exp in both numpy and torch on AVX2 and AVX-512 machines). The
+(on the AVX-512 host of BENCHMARKS.md torch's exp2 took 22 us over the scores, its exp 80
+and numpy's exp 45: ``benchmarks/estimator_ops.py``). The
 row sums come out of the values matmul from a row of ones appended to each head's V^T (a
 zero weight row with bias 1), and the max subtraction is left out, optimistically: softmax
 is shift-invariant, so without overflow the result is the same. The row sums then show
@@ -90,7 +91,6 @@ class _Layer:
         d = layer.attn.qkv.in_features
         nh = layer.attn.n_heads
         dh = d // nh
-        cols = window
         w_qkv = _np(layer.attn.qkv.weight)  # (3d, d): rows [q; k; v], head-major
         b_qkv = _np(layer.attn.qkv.bias)
         # Scores in log2 units: exp2(s * log2(e)) = exp(s).
@@ -117,13 +117,13 @@ class _Layer:
         self.w_2 = _with_bias(w_2 * s2[:, None], b_2 * s2 + c2)
         self.s2 = s2[:, None].astype(F32)
         self.d, self.nh, self.dh, self.h = d, nh, dh, window
-        self.qkv = np.empty((self.w_qkv.shape[0], cols), F32)
+        self.qkv = np.empty((self.w_qkv.shape[0], window), F32)
         self.scores = scores  # (heads, 1, key, query), shared by the layers
         self.av = np.empty((nh, 1, dh + 1, window), F32)
-        self.heads = np.ones((d + 1, cols), F32)  # last row stays 1 (bias)
-        self.ff = np.ones((self.w_1.shape[0] + 1, cols), F32)  # last row stays 1 (bias)
+        self.heads = np.ones((d + 1, window), F32)  # last row stays 1 (bias)
+        self.ff = np.ones((self.w_1.shape[0] + 1, window), F32)  # last row stays 1 (bias)
         self._ff_t = torch.from_numpy(self.ff[:-1])  # torch's relu_: 1 us, numpy's 5
-        self.y = np.empty((d, cols), F32)
+        self.y = np.empty((d, window), F32)
         self.row_max = np.empty((nh, 1, 1, window), F32)
         self._scores_t = torch.from_numpy(self.scores)
         self._row_max_t = torch.from_numpy(self.row_max)
@@ -147,7 +147,7 @@ class _Layer:
         """x (d + 1, H) float32 with a last row of ones, updated in place."""
         d, dh = self.d, self.dh
         np.matmul(self.w_qkv, x, out=self.qkv)
-        q = self._per_head(self.qkv[:d], dh)  # Q^T (heads, windows, dh, H)
+        q = self._per_head(self.qkv[:d], dh)  # Q^T (heads, 1, dh, H)
         k_t = self._per_head(self.qkv[d : 2 * d], dh).transpose(0, 1, 3, 2)  # K (.., H, dh)
         v = self._per_head(self.qkv[2 * d :], dh + 1)  # V^T with its row of ones
         if self._stable_calls_left > 0:

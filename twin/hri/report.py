@@ -32,10 +32,9 @@ def _quadratic_mean(values: list[float]) -> float | None:
 def table(trials: list[dict]) -> list[dict]:
     """One row per (scenario, policy): counts and rates of each outcome, how many missed
     stops were short (``missed_stops_short``) or touched the arm
-    (``missed_stops_with_contact``), and the
-    estimator's error (:data:`ESTIMATE_KEYS`: the quadratic mean of the trials' RMSEs, each
-    trial weighing the same; None for a policy without an estimate or summaries written
-    before the trials recorded it)."""
+    (``missed_stops_with_contact``), and the estimator's error (:data:`ESTIMATE_KEYS`: the
+    quadratic mean of the trials' RMSEs, each trial weighing the same; None for a policy
+    without an estimate or summaries written before the trials recorded it)."""
     groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
     for t in trials:
         groups[(t["scenario"], t["policy"])].append(t)

@@ -163,7 +163,9 @@ def estimate_rmse_mm(
     Args:
         live: ticks after the pre-roll.
         true_elbow_m, true_wrist_m, est_elbow_m, est_wrist_m: (T, 3) joints in the world
-            frame; the estimates NaN where there was none.
+            frame; the estimates placed at the nominal shoulder, as the policies see them
+            (the true shoulder's girdle motion is part of their error), NaN where there
+            was none.
         true_clearance_now_m: true arm to the robot's body (capsules).
 
     Returns:
