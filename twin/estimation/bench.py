@@ -18,7 +18,7 @@ import multiprocessing
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch
@@ -89,6 +89,10 @@ def device_windows(n_windows: int, window: int, seed: int, seconds: float = 30.0
     return np.stack([counts[s : s + window] for s in starts]).astype(np.float32)
 
 
+#: Untimed calls before each latency path is timed.
+WARMUP_CALLS = 50
+
+
 def _percentiles_ms(times_s: list[float]) -> tuple[float, float]:
     p50, p99 = np.percentile(np.asarray(times_s) * 1000.0, [50, 99])
     return float(p50), float(p99)
@@ -133,7 +137,7 @@ def latency(
     cpu_times: dict[int, list[float]] = {}
 
     def run(fn: Any) -> list[float]:
-        for i in range(50):
+        for i in range(WARMUP_CALLS):
             fn(i % len(windows))
         times, cpu = [], []
         for i in range(n):
@@ -154,7 +158,7 @@ def latency(
     def timed_with_stable_share(fn: Any) -> tuple[list[float], float]:
         calls_before = fast.n_stable_layer_calls
         times = run(fn)
-        layer_calls = (n + 50) * len(fast.layers)
+        layer_calls = (n + WARMUP_CALLS) * len(fast.layers)
         return times, (fast.n_stable_layer_calls - calls_before) / layer_calls
 
     fast_t, stable_share = timed_with_stable_share(fast_fn)
@@ -237,29 +241,29 @@ def throughput(
         "eager_windows_per_s": n_windows / eager_s,
     }
     if isinstance(model, transformer.Model):
-        out["fast_windows_per_s"] = _fast_throughput(ckpt, windows, threads, batch)
+        fast = FastTST(model, ckpt.normaliser)
+        out["fast_windows_per_s"] = _fast_throughput(fast, windows, threads, batch)
     return out
 
 
 # What forked workers of _fast_throughput read (set before the fork, inherited, not pickled).
-_forked: tuple[Checkpoint, np.ndarray, int] | None = None
+_forked: tuple[FastTST, np.ndarray, int] | None = None
 
 
 def _fast_part(bounds: tuple[int, int]) -> int:
     torch.set_num_threads(1)
     if _forked is None:
         raise RuntimeError("_fast_part runs in workers forked by _fast_throughput")
-    ckpt, windows, batch = _forked
-    fast = FastTST(cast(transformer.Model, ckpt.model), ckpt.normaliser)  # checked by the caller
+    fast, windows, batch = _forked  # each worker's own copy of the buffers
     for start in range(bounds[0], bounds[1], batch):
         fast.forward_batch(windows[start : min(start + batch, bounds[1])])
     return bounds[1] - bounds[0]
 
 
-def _fast_throughput(ckpt: Checkpoint, windows: np.ndarray, workers: int, batch: int) -> float:
+def _fast_throughput(fast: FastTST, windows: np.ndarray, workers: int, batch: int) -> float:
     """Windows/s of the fast path over ``workers`` forked processes (pool start excluded)."""
     global _forked
-    _forked = (ckpt, windows, batch)
+    _forked = (fast, windows, batch)
     edges = np.linspace(0, len(windows), workers + 1).astype(int)
     try:
         with multiprocessing.get_context("fork").Pool(workers) as pool:

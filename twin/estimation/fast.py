@@ -251,14 +251,15 @@ class FastTST:
 
     def _encode_and_head(self) -> np.ndarray:
         """The encoder on ``self._x`` (its input projection in place) and the head: the
-        pose (6,). The caller holds :func:`single_blas_thread`."""
+        pose (6,) in a buffer the next call overwrites. The caller holds
+        :func:`single_blas_thread`."""
         x = self._x
         # An overflow in the optimistic softmax is detected and redone, not an error.
         with np.errstate(over="ignore", invalid="ignore"), flush_denormals():
             for layer in self.layers:
                 layer(x)
         torch.clamp_min(self._x_t, 0.0, out=self._feat_t)
-        return self._head_mlp(self._feat).copy()
+        return self._head_mlp(self._feat)
 
     def _head_mlp(self, h: np.ndarray) -> np.ndarray:
         """Flattened features (d * H,) -> pose (6,), in a preallocated buffer."""
@@ -301,7 +302,7 @@ class FastTST:
         """One window of raw counts (H, 32) -> pose (6,) in metres, float32."""
         with single_blas_thread():
             self._project(counts)
-            return self._encode_and_head()
+            return self._encode_and_head().copy()
 
     def forward_batch(self, counts: np.ndarray) -> np.ndarray:
         """Windows of raw counts (B, H, 32) -> poses (B, 6) in metres, float32.
@@ -335,7 +336,7 @@ class FastTST:
         start = i + 1
         np.add(self._ring[:, start : start + self.window], self.pos_bias, out=self._x[: self.d])
         with single_blas_thread():
-            return self._encode_and_head()
+            return self._encode_and_head().copy()
 
     def reset(self) -> None:
         """Forgets the streamed frames (e.g. after a gap in the stream)."""

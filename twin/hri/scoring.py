@@ -174,7 +174,8 @@ def estimate_rmse_mm(
         those within :data:`NEAR_M`; None where no tick qualifies (a policy without an
         estimate, an arm that never came near).
     """
-    has_estimate = live & np.isfinite(est_wrist_m).all(axis=1) & np.isfinite(est_elbow_m).all(1)
+    finite = np.isfinite(est_wrist_m).all(axis=1) & np.isfinite(est_elbow_m).all(axis=1)
+    has_estimate = live & finite
     near = has_estimate & (true_clearance_now_m < NEAR_M)
     out: dict[str, float | None] = {}
     for suffix, mask in (("", has_estimate), ("_near", near)):
