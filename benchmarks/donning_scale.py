@@ -13,7 +13,7 @@ scaled spec's digest, so such a folder is never taken for the shipped device's d
 Run:  python benchmarks/donning_scale.py --scale 1.5 --out DIR [--sessions 48]
           [--samples 20000] [--seed 0]
 then  twin train --model M --data DIR --out CKPT --seed 0
-          --config assets/checkpoints/default/train_config.json
+          --config benchmarks/configs/paper.json
 """
 
 from __future__ import annotations

@@ -86,6 +86,19 @@ def test_custom_parameters_survive(tmp_path):
     assert load_checkpoint(tmp_path).model.cfg.channels == (16, 16)
 
 
+def test_named_choices_survive_and_bad_ones_are_refused(tmp_path):
+    m = build_model("transformer", 32, 128, {"norm": "layer", "readout": "mean"})
+    save_checkpoint(tmp_path, Checkpoint(m.eval(), "transformer", 32, 128, _normaliser()))
+    back = load_checkpoint(tmp_path).model
+    assert (back.cfg.norm, back.cfg.readout) == ("layer", "mean")
+    cfg = json.loads((tmp_path / "config.json").read_text())
+    for bad, message in [("group", "cannot build a 'transformer'"), ("a b", "not a choice name")]:
+        edited = {**cfg, "params": {**cfg["params"], "norm": bad}}
+        (tmp_path / "config.json").write_text(json.dumps(edited))
+        with pytest.raises(CheckpointError, match=message):
+            load_checkpoint(tmp_path)
+
+
 def _saved_fcnn(path):
     m = build_model("fcnn", 32, 128)
     save_checkpoint(path, Checkpoint(m, "fcnn", 32, 128, _normaliser()))

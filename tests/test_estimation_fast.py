@@ -97,3 +97,29 @@ def test_push_streams_the_last_window():
 def test_rejects_other_models():
     with pytest.raises(TypeError, match=r"needs a transformer\.Model"):
         FastTST(build_model("fcnn", 32, 128), _normaliser())
+
+
+@pytest.mark.parametrize("norm", ["batch", "layer"])
+@pytest.mark.parametrize("readout", ["flatten", "mean", "last"])
+def test_norms_and_read_outs_match_the_eager_model(norm, readout):
+    torch.manual_seed(3)
+    m = build_model("transformer", 32, 128, {"norm": norm, "readout": readout})
+    with torch.no_grad():
+        m.train()
+        m(torch.randn(16, 128, 32))
+        for module in m.modules():
+            if isinstance(module, torch.nn.LayerNorm):  # gains and biases off 1 and 0
+                module.weight.uniform_(0.5, 1.5)
+                module.bias.uniform_(-0.3, 0.3)
+    m.eval()
+    n = _normaliser()
+    counts = _counts(n, (4, 128, 32))
+    fast = FastTST(m, n)
+    x = torch.from_numpy(n.counts(counts).astype(np.float32))
+    with torch.no_grad():
+        eager = predict_m(Checkpoint(m, "transformer", 32, 128, n), x).numpy()
+    assert np.abs(fast.forward_batch(counts) - eager).max() < 1e-5
+    assert np.abs(fast.forward(counts[1]) - eager[1]).max() < 1e-5
+    for row in counts[1]:
+        streamed = fast.push(row)
+    assert np.abs(streamed - eager[1]).max() < 1e-5

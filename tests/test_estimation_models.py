@@ -54,3 +54,31 @@ def test_registry_errors_and_params():
     assert config_dict(cfg)["head_hidden"] == [16, 8]
     m = build_model("transformer", 32, 128, {"head_hidden": [16, 8], "d_model": 16})
     assert m(torch.randn(1, 128, 32)).shape == (1, 6)
+
+
+@pytest.mark.parametrize("norm", ["batch", "layer"])
+@pytest.mark.parametrize("readout", ["flatten", "mean", "last"])
+def test_tst_norm_and_readout_options(norm, readout):
+    torch.manual_seed(0)
+    m = build_model("transformer", 32, 128, {"norm": norm, "readout": readout})
+    kind = torch.nn.BatchNorm1d if norm == "batch" else torch.nn.LayerNorm
+    assert sum(isinstance(x, kind) for x in m.modules()) == 4  # two per encoder layer
+    first = next(x for x in m.elbow_head if isinstance(x, torch.nn.Linear))
+    assert first.in_features == (32 * 128 if readout == "flatten" else 32)
+    m.eval()
+    x = torch.randn(3, 128, 32)
+    with torch.no_grad():
+        y = m(x)
+        if readout == "last":
+            # Only the last step's features reach the heads: the input at the first step
+            # still moves them (attention), but the read-out is the last row.
+            h = m.encode(x)[:, -1]
+            assert torch.allclose(y[:, :3], m.elbow_head(h))
+    assert y.shape == (3, 6) and torch.isfinite(y).all()
+
+
+def test_tst_refuses_unknown_norm_and_readout():
+    with pytest.raises(ValueError, match="unknown norm 'group'"):
+        build_model("transformer", 32, 128, {"norm": "group"})
+    with pytest.raises(ValueError, match="unknown readout 'max'"):
+        build_model("transformer", 32, 128, {"readout": "max"})

@@ -61,6 +61,8 @@ def test_pre_roll_holds_the_robot(blocking_results):
 #: moved by ~1e-16 m here (80 trials against the previous record: BENCHMARKS.md).
 #: Re-recorded for the device model fmg-3 and the default retrained on it: the pause_resume
 #: trial follows the new estimate; the oracle's record came out bit-identical.
+#: Re-recorded for the mean-read-out default (docs/results.md, Table I): the oracle's
+#: summary and actions unchanged, its floats within 6e-12 (another host).
 REFERENCE = Path(__file__).parent / "data" / "trial_reference.npz"
 
 

@@ -143,6 +143,11 @@ def _check_config(cfg: dict, config: Path) -> tuple[str, int, int, dict, tuple[i
     if not 1 <= window <= MAX_WINDOW:
         raise CheckpointError(f"{config}: window {window} outside 1..{MAX_WINDOW}")
     for key, value in params.items():
+        if isinstance(value, str):
+            # A named choice (e.g. the TST's ``norm``); the model checks it is one it has.
+            if not value.isidentifier() or len(value) > 32:
+                raise CheckpointError(f"{config}: params.{key} = {value!r} is not a choice name")
+            continue
         values = value if isinstance(value, list) else [value]
         for v in values:
             if isinstance(v, bool) or not isinstance(v, int | float):

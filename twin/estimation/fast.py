@@ -32,6 +32,7 @@ import math
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import TypeGuard
 
 import numpy as np
 import torch
@@ -106,16 +107,30 @@ class _Layer:
             np.concatenate([w_qkv[: 2 * d], w_v.reshape(-1, d)]),
             np.concatenate([b_qkv[: 2 * d], b_v.reshape(-1)]),
         )
-        s1, c1 = _bn_affine(layer.norm1.bn)
-        s2, c2 = _bn_affine(layer.norm2.bn)
-        # BN(x + Wo h + bo) = s*x + (s*Wo) h + (s*bo + c).
         w_o, b_o = _np(layer.attn.out.weight), _np(layer.attn.out.bias)
-        self.w_o = _with_bias(w_o * s1[:, None], b_o * s1 + c1)
-        self.s1 = s1[:, None].astype(F32)
         w_2, b_2 = _np(layer.ffn.lin2.weight), _np(layer.ffn.lin2.bias)
         self.w_1 = _with_bias(_np(layer.ffn.lin1.weight), _np(layer.ffn.lin1.bias))
-        self.w_2 = _with_bias(w_2 * s2[:, None], b_2 * s2 + c2)
-        self.s2 = s2[:, None].astype(F32)
+        self.layer_norm = isinstance(layer.norm1, torch.nn.LayerNorm)
+        if self.layer_norm:
+            # LN(x + Wo h + bo): the sum first, then each column normalised over features.
+            self.w_o = _with_bias(w_o, b_o)
+            self.w_2 = _with_bias(w_2, b_2)
+            self.ln = [
+                (_np(n.weight)[:, None].astype(F32), _np(n.bias)[:, None].astype(F32), n.eps)
+                for n in (layer.norm1, layer.norm2)
+            ]
+            self._mean_row = np.full((1, d), 1.0 / d, F32)
+            self._mu = np.empty((1, window), F32)
+            self._sd = np.empty((1, window), F32)
+            self._sq = np.empty((d, window), F32)
+        else:
+            s1, c1 = _bn_affine(layer.norm1.bn)
+            s2, c2 = _bn_affine(layer.norm2.bn)
+            # BN(x + Wo h + bo) = s*x + (s*Wo) h + (s*bo + c).
+            self.w_o = _with_bias(w_o * s1[:, None], b_o * s1 + c1)
+            self.s1 = s1[:, None].astype(F32)
+            self.w_2 = _with_bias(w_2 * s2[:, None], b_2 * s2 + c2)
+            self.s2 = s2[:, None].astype(F32)
         self.d, self.nh, self.dh, self.h = d, nh, dh, window
         self.qkv = np.empty((self.w_qkv.shape[0], window), F32)
         self.scores = scores  # (heads, 1, key, query), shared by the layers
@@ -129,6 +144,20 @@ class _Layer:
         self._row_max_t = torch.from_numpy(self.row_max)
         self._stable_calls_left = 0
         self.n_stable_calls = 0  # calls that ran the stable form (diagnostics)
+
+    def _layer_norm(self, xd: np.ndarray, k: int) -> None:
+        """Layer norm ``k`` (0: after attention, 1: after the FFN) of xd (d, H) in place,
+        each column (time step) over its features; means as matmuls with a 1/d row."""
+        gain, bias, eps = self.ln[k]
+        np.matmul(self._mean_row, xd, out=self._mu)
+        xd -= self._mu
+        np.multiply(xd, xd, out=self._sq)
+        np.matmul(self._mean_row, self._sq, out=self._sd)
+        self._sd += eps
+        np.sqrt(self._sd, out=self._sd)
+        xd /= self._sd
+        xd *= gain
+        xd += bias
 
     def _per_head(self, rows: np.ndarray, n: int) -> np.ndarray:
         """(heads * n, H) rows -> (heads, 1, n, H) view."""
@@ -170,14 +199,21 @@ class _Layer:
                 self._stable_softmax_av(q, k_t, v)
         np.divide(self.av[:, :, :dh], self.av[:, :, dh:], out=self._per_head(self.heads[:d], dh))
         np.matmul(self.w_o, self.heads, out=self.y)
-        xd = x[:d]
-        xd *= self.s1
-        xd += self.y
+        self._add_and_norm(x[:d], 0)
         np.matmul(self.w_1, x, out=self.ff[:-1])
         self._ff_t.relu_()
         np.matmul(self.w_2, self.ff, out=self.y)
-        xd *= self.s2
-        xd += self.y
+        self._add_and_norm(x[:d], 1)
+
+    def _add_and_norm(self, xd: np.ndarray, k: int) -> None:
+        """xd = norm k (xd + sublayer output), with the sublayer's output in ``self.y``
+        (batch norm: its scale and shift already folded into that output's weights)."""
+        if self.layer_norm:
+            xd += self.y
+            self._layer_norm(xd, k)
+        else:
+            xd *= self.s1 if k == 0 else self.s2
+            xd += self.y
 
 
 def _linears(head: torch.nn.Sequential) -> list[torch.nn.Linear]:
@@ -189,6 +225,12 @@ def _block_diag(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[: a.shape[0], : a.shape[1]] = a
     out[a.shape[0] :, a.shape[1] :] = b
     return out
+
+
+def supports(model: torch.nn.Module) -> TypeGuard[transformer.Model]:
+    """Whether :class:`FastTST` can run ``model``: a TST, with either norm and any read-out
+    (batch norm is folded into the matmuls, layer norm computed)."""
+    return isinstance(model, transformer.Model)
 
 
 class FastTST:
@@ -207,7 +249,7 @@ class FastTST:
     """
 
     def __init__(self, model: transformer.Model, normaliser: Normaliser) -> None:
-        if not isinstance(model, transformer.Model):
+        if not supports(model):
             raise TypeError(f"FastTST needs a transformer.Model, got {type(model).__name__}")
         d = model.d_model
         window = model.pos.shape[0]
@@ -230,8 +272,12 @@ class FastTST:
             wa, wb = _np(a.weight).T, _np(b.weight).T
             ws.append(np.concatenate([wa, wb], axis=1) if i == 0 else _block_diag(wa, wb))
             bs.append(np.concatenate([_np(a.bias), _np(b.bias)]))
-        # mvts flattens (H, d) position-major; the activations here are (d, H).
-        ws[0] = ws[0].reshape(window, d, -1).transpose(1, 0, 2).reshape(window * d, -1)
+        self.readout = model.cfg.readout
+        if self.readout == "flatten":
+            # mvts flattens (H, d) position-major; the activations here are (d, H).
+            ws[0] = ws[0].reshape(window, d, -1).transpose(1, 0, 2).reshape(window * d, -1)
+        elif self.readout == "mean":
+            ws[0] = ws[0] / window  # the heads take the features' sum over time
         # y_m = y * std + mean, folded into the last layer.
         ws[-1] = ws[-1] * normaliser.pose_std_m
         bs[-1] = bs[-1] * normaliser.pose_std_m + normaliser.pose_mean_m
@@ -241,6 +287,8 @@ class FastTST:
         self._x = np.ones((d + 1, window), F32)  # last row stays 1 (bias)
         self._ring = np.zeros((d, 2 * window), F32)
         self._feat = np.empty(d * window, F32)
+        self._pooled = np.empty(d, F32)
+        self._ones_h = np.ones(window, F32)
         self._x_t = torch.from_numpy(self._x[:d])
         self._feat_t = torch.from_numpy(self._feat.reshape(d, window))
         self._head_out = [np.empty(w.shape[0], F32) for w in self.head_w]
@@ -259,10 +307,17 @@ class FastTST:
             for layer in self.layers:
                 layer(x)
         torch.clamp_min(self._x_t, 0.0, out=self._feat_t)
-        return self._head_mlp(self._feat)
+        if self.readout == "flatten":
+            return self._head_mlp(self._feat)
+        feat = self._feat.reshape(self.d, self.window)
+        if self.readout == "mean":
+            np.matmul(feat, self._ones_h, out=self._pooled)  # the 1 / H is in the head
+        else:
+            self._pooled[:] = feat[:, -1]
+        return self._head_mlp(self._pooled)
 
     def _head_mlp(self, h: np.ndarray) -> np.ndarray:
-        """Flattened features (d * H,) -> pose (6,), in a preallocated buffer."""
+        """The read-out's features (d * H or d,) -> pose (6,), in a preallocated buffer."""
         last = len(self.head_w) - 1
         for i, (w, b, out) in enumerate(zip(self.head_w, self.head_b, self._head_out, strict=True)):
             np.matmul(w, h, out=out)

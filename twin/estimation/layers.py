@@ -70,15 +70,39 @@ class SequenceBatchNorm(nn.Module):
         return self.bn(x.transpose(1, 2)).transpose(1, 2)
 
 
-class EncoderLayer(nn.Module):
-    """Post-norm encoder layer: x = BN(x + Drop(MHA(x))); x = BN(x + Drop(FFN(x)))."""
+#: Normalisations an encoder layer offers (mvts_transformer's ``norm`` option).
+NORMS = ("batch", "layer")
 
-    def __init__(self, d_model: int, n_heads: int, d_ff: int, dropout: float) -> None:
+
+def sequence_norm(kind: str, d_model: int) -> nn.Module:
+    """``batch``: :class:`SequenceBatchNorm`; ``layer``: LayerNorm over each step's features.
+
+    Raises:
+        ValueError: an unknown kind.
+    """
+    if kind == "batch":
+        return SequenceBatchNorm(d_model)
+    if kind == "layer":
+        return nn.LayerNorm(d_model, eps=1e-5)
+    raise ValueError(f"unknown norm {kind!r}; choose one of {NORMS}")
+
+
+class EncoderLayer(nn.Module):
+    """Post-norm encoder layer: x = N(x + Drop(MHA(x))); x = N(x + Drop(FFN(x))).
+
+    Args:
+        d_model, n_heads, d_ff, dropout: the layer's sizes and dropout.
+        norm: ``batch`` (mvts_transformer's default) or ``layer``.
+    """
+
+    def __init__(
+        self, d_model: int, n_heads: int, d_ff: int, dropout: float, norm: str = "batch"
+    ) -> None:
         super().__init__()
         self.attn = MultiHeadSelfAttention(d_model, n_heads)
         self.ffn = FeedForward(d_model, d_ff, dropout)
-        self.norm1 = SequenceBatchNorm(d_model)
-        self.norm2 = SequenceBatchNorm(d_model)
+        self.norm1 = sequence_norm(norm, d_model)
+        self.norm2 = sequence_norm(norm, d_model)
         self.drop1 = nn.Dropout(dropout)
         self.drop2 = nn.Dropout(dropout)
 

@@ -36,14 +36,20 @@ class _MvtsEncoderLayer(nn.Module):
             self.self_attn.out_proj.bias.copy_(layer.attn.out.bias)
         self.linear1 = layer.ffn.lin1
         self.linear2 = layer.ffn.lin2
-        self.norm1 = layer.norm1.bn
-        self.norm2 = layer.norm2.bn
+        # mvts_transformer's batch-norm layer permutes; its layer-norm one (the standard
+        # nn.TransformerEncoderLayer) normalises the last axis as it comes.
+        self.batch_norm = not isinstance(layer.norm1, nn.LayerNorm)
+        self.norm1 = layer.norm1.bn if self.batch_norm else layer.norm1
+        self.norm2 = layer.norm2.bn if self.batch_norm else layer.norm2
+
+    def _norm(self, norm: nn.Module, x: torch.Tensor) -> torch.Tensor:
+        return norm(x.permute(1, 2, 0)).permute(2, 0, 1) if self.batch_norm else norm(x)
 
     def forward(self, src: torch.Tensor) -> torch.Tensor:
         src2 = self.self_attn(src, src, src, need_weights=False)[0]
-        src = self.norm1((src + src2).permute(1, 2, 0)).permute(2, 0, 1)
+        src = self._norm(self.norm1, src + src2)
         src2 = self.linear2(F.relu(self.linear1(src)))
-        return self.norm2((src + src2).permute(1, 2, 0)).permute(2, 0, 1)
+        return self._norm(self.norm2, src + src2)
 
 
 class MvtsReferenceTST(nn.Module):
@@ -61,6 +67,7 @@ class MvtsReferenceTST(nn.Module):
         self.layers = nn.ModuleList(_MvtsEncoderLayer(layer) for layer in model.layers)
         self.elbow_head = model.elbow_head
         self.wrist_head = model.wrist_head
+        self.readout = model.cfg.readout
         self.eval()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -69,5 +76,11 @@ class MvtsReferenceTST(nn.Module):
         inp = inp + self.pos.unsqueeze(1)
         for layer in self.layers:
             inp = layer(inp)
-        out = F.relu(inp).permute(1, 0, 2).reshape(x.shape[0], -1)
+        h = F.relu(inp)  # (S, B, d)
+        if self.readout == "flatten":
+            out = h.permute(1, 0, 2).reshape(x.shape[0], -1)
+        elif self.readout == "mean":
+            out = h.mean(0)
+        else:
+            out = h[-1]
         return torch.cat([self.elbow_head(out), self.wrist_head(out)], dim=1)

@@ -3,7 +3,8 @@
 As mvts_transformer's TSTransformerEncoder: a linear input projection to d_model scaled by
 sqrt(d_model), a learnable positional encoding, post-norm encoder layers with batch norm,
 ReLU on the encoder output, then the output *flattened* over time (mvts flattens for
-classification/regression, which keeps where in the window a feature happened). Two FC
+classification/regression, which keeps where in the window a feature happened) or, as
+``Config.readout`` chooses, averaged over time or its last step. Two FC
 heads [32, 10] (dropout 0.2) give the elbow and the wrist; a linear reconstruction head
 per time step gives the masked-input reconstruction of phase 1.
 """
@@ -19,10 +20,19 @@ from torch.nn import functional as F  # noqa: N812
 
 from twin.estimation.layers import EncoderLayer, mlp_head
 
+#: How the encoder's (H, d_model) output reaches the heads: flattened (mvts_transformer),
+#: averaged over time, or the last step's features.
+READOUTS = ("flatten", "mean", "last")
+
 
 @dataclass(frozen=True)
 class Config:
-    """Paper configuration (Sec. V-A) where the paper gives a value."""
+    """Paper configuration (Sec. V-A) where the paper gives a value.
+
+    ``norm`` (``batch`` or ``layer``) and ``readout`` (:data:`READOUTS`) are choices the
+    paper does not state; their defaults are mvts_transformer's (the shipped checkpoint's
+    recipe reads out the mean: docs/results.md, Table I).
+    """
 
     d_model: int = 32
     n_heads: int = 8
@@ -31,6 +41,8 @@ class Config:
     dropout: float = 0.1
     head_hidden: tuple[int, ...] = (32, 10)
     head_dropout: float = 0.2
+    norm: str = "batch"
+    readout: str = "flatten"
 
 
 class Model(nn.Module):
@@ -50,11 +62,13 @@ class Model(nn.Module):
         self.pos = nn.Parameter(torch.empty(window, cfg.d_model).uniform_(-0.02, 0.02))
         self.drop_in = nn.Dropout(cfg.dropout)
         self.layers = nn.ModuleList(
-            EncoderLayer(cfg.d_model, cfg.n_heads, cfg.d_ff, cfg.dropout)
+            EncoderLayer(cfg.d_model, cfg.n_heads, cfg.d_ff, cfg.dropout, cfg.norm)
             for _ in range(cfg.n_layers)
         )
         self.drop_out = nn.Dropout(cfg.dropout)
-        flat = cfg.d_model * window
+        if cfg.readout not in READOUTS:
+            raise ValueError(f"unknown readout {cfg.readout!r}; choose one of {READOUTS}")
+        flat = cfg.d_model * window if cfg.readout == "flatten" else cfg.d_model
         self.elbow_head = mlp_head(flat, tuple(cfg.head_hidden), 3, cfg.head_dropout)
         self.wrist_head = mlp_head(flat, tuple(cfg.head_hidden), 3, cfg.head_dropout)
         self.recon_head = nn.Linear(cfg.d_model, n_channels)
@@ -69,7 +83,13 @@ class Model(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """x (B, H, C) -> (B, 6)."""
-        flat = self.encode(x).flatten(1)
+        h = self.encode(x)
+        if self.cfg.readout == "flatten":
+            flat = h.flatten(1)
+        elif self.cfg.readout == "mean":
+            flat = h.mean(1)
+        else:
+            flat = h[:, -1]
         return torch.cat([self.elbow_head(flat), self.wrist_head(flat)], dim=1)
 
     def reconstruct(self, x: torch.Tensor) -> torch.Tensor:
