@@ -69,11 +69,10 @@ def test_tst_norm_and_readout_options(norm, readout):
     x = torch.randn(3, 128, 32)
     with torch.no_grad():
         y = m(x)
-        if readout == "last":
-            # Only the last step's features reach the heads: the input at the first step
-            # still moves them (attention), but the read-out is the last row.
-            h = m.encode(x)[:, -1]
-            assert torch.allclose(y[:, :3], m.elbow_head(h))
+        h = m.encode(x)  # (B, H, d): what each read-out hands the heads
+        features = {"flatten": h.flatten(1), "mean": h.mean(1), "last": h[:, -1]}[readout]
+        assert torch.allclose(y[:, :3], m.elbow_head(features))
+        assert torch.allclose(y[:, 3:], m.wrist_head(features))
     assert y.shape == (3, 6) and torch.isfinite(y).all()
 
 
