@@ -25,9 +25,9 @@ import torch
 
 from twin.data.normalise import Normaliser
 from twin.errors import CheckpointError
+from twin.estimation import transformer
 from twin.estimation.checkpoint import CHECKPOINTS_DIR, Checkpoint, load_checkpoint
 from twin.estimation.fast import FastTST, gemm_rate_flops
-from twin.estimation.fast import supports as fast_supports
 from twin.estimation.onnx_export import export_onnx, onnx_session
 from twin.estimation.reference import MvtsReferenceTST
 from twin.estimation.registry import build_model
@@ -126,7 +126,7 @@ def latency(
     torch.set_num_threads(1)
     bm = bench_model(checkpoint, seed)
     ckpt = bm.ckpt
-    if not fast_supports(ckpt.model):
+    if not isinstance(ckpt.model, transformer.Model):
         raise CheckpointError(f"the fast path is for the transformer, not {ckpt.name}")
     windows = device_windows(64, ckpt.window, seed)
     noise = random_counts(ckpt.normaliser, windows.shape, seed).astype(np.float32)
@@ -240,7 +240,7 @@ def throughput(
         "seed": seed,
         "eager_windows_per_s": n_windows / eager_s,
     }
-    if fast_supports(model):
+    if isinstance(model, transformer.Model):
         fast = FastTST(model, ckpt.normaliser)
         out["fast_windows_per_s"] = _fast_throughput(fast, windows, threads, batch)
     return out

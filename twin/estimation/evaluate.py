@@ -16,10 +16,10 @@ from twin.data.manifest import Manifest, load_session, read_manifest
 from twin.data.normalise import Normaliser
 from twin.data.windows import TEST_STRIDE, WindowSet
 from twin.errors import DatasetError
+from twin.estimation import transformer
 from twin.estimation.calibration import Calibration, coverage, fit_calibration, save_calibration
 from twin.estimation.checkpoint import Checkpoint, load_checkpoint, resolve_checkpoint
 from twin.estimation.fast import FastTST
-from twin.estimation.fast import supports as fast_supports
 
 JOINTS = ("elbow", "wrist")
 AXES = ("x", "y", "z")
@@ -75,7 +75,7 @@ def predict_windows(
     if len(windows) == 0:
         return np.zeros((0, 6)), np.zeros((0, 6)), 0.0
     run = _eager_m(ckpt)
-    if fast and fast_supports(ckpt.model):
+    if fast and isinstance(ckpt.model, transformer.Model):
         # The windows are already normalised: fold an identity counts normaliser.
         n_in = windows.x.shape[1]
         identity = Normaliser(

@@ -32,7 +32,6 @@ import math
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import TypeGuard
 
 import numpy as np
 import torch
@@ -128,9 +127,8 @@ class _Layer:
             s2, c2 = _bn_affine(layer.norm2.bn)
             # BN(x + Wo h + bo) = s*x + (s*Wo) h + (s*bo + c).
             self.w_o = _with_bias(w_o * s1[:, None], b_o * s1 + c1)
-            self.s1 = s1[:, None].astype(F32)
             self.w_2 = _with_bias(w_2 * s2[:, None], b_2 * s2 + c2)
-            self.s2 = s2[:, None].astype(F32)
+            self.bn_scale = (s1[:, None].astype(F32), s2[:, None].astype(F32))
         self.d, self.nh, self.dh, self.h = d, nh, dh, window
         self.qkv = np.empty((self.w_qkv.shape[0], window), F32)
         self.scores = scores  # (heads, 1, key, query), shared by the layers
@@ -212,7 +210,7 @@ class _Layer:
             xd += self.y
             self._layer_norm(xd, k)
         else:
-            xd *= self.s1 if k == 0 else self.s2
+            xd *= self.bn_scale[k]
             xd += self.y
 
 
@@ -225,12 +223,6 @@ def _block_diag(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[: a.shape[0], : a.shape[1]] = a
     out[a.shape[0] :, a.shape[1] :] = b
     return out
-
-
-def supports(model: torch.nn.Module) -> TypeGuard[transformer.Model]:
-    """Whether :class:`FastTST` can run ``model``: a TST, with either norm and any read-out
-    (batch norm is folded into the matmuls, layer norm computed)."""
-    return isinstance(model, transformer.Model)
 
 
 class FastTST:
@@ -249,7 +241,7 @@ class FastTST:
     """
 
     def __init__(self, model: transformer.Model, normaliser: Normaliser) -> None:
-        if not supports(model):
+        if not isinstance(model, transformer.Model):
             raise TypeError(f"FastTST needs a transformer.Model, got {type(model).__name__}")
         d = model.d_model
         window = model.pos.shape[0]

@@ -76,11 +76,5 @@ class MvtsReferenceTST(nn.Module):
         inp = inp + self.pos.unsqueeze(1)
         for layer in self.layers:
             inp = layer(inp)
-        h = F.relu(inp)  # (S, B, d)
-        if self.readout == "flatten":
-            out = h.permute(1, 0, 2).reshape(x.shape[0], -1)
-        elif self.readout == "mean":
-            out = h.mean(0)
-        else:
-            out = h[-1]
+        out = transformer.read_out(F.relu(inp).permute(1, 0, 2), self.readout)
         return torch.cat([self.elbow_head(out), self.wrist_head(out)], dim=1)

@@ -15,9 +15,9 @@ import numpy as np
 import torch
 
 from twin.errors import InputFormatError
+from twin.estimation import transformer
 from twin.estimation.checkpoint import Checkpoint, load_checkpoint
 from twin.estimation.fast import FastTST
-from twin.estimation.fast import supports as fast_supports
 from twin.estimation.null import NullEstimator
 from twin.frames import ADC_MAX_COUNT, N_CHANNELS
 
@@ -69,7 +69,9 @@ class StreamingEstimator:
                 counts_std=norm.counts_std[self._channels],
             )
         self._fast = (
-            FastTST(self.ckpt.model, norm) if fast and fast_supports(self.ckpt.model) else None
+            FastTST(self.ckpt.model, norm)
+            if fast and isinstance(self.ckpt.model, transformer.Model)
+            else None
         )
         self._ring = np.zeros((2 * self.window, N_CHANNELS), np.float64)
         self._head = 0

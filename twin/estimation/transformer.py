@@ -25,6 +25,15 @@ from twin.estimation.layers import EncoderLayer, mlp_head
 READOUTS = ("flatten", "mean", "last")
 
 
+def read_out(h: torch.Tensor, readout: str) -> torch.Tensor:
+    """Encoder features (B, H, d) -> the heads' input: (B, H * d) position-major, or (B, d)."""
+    if readout == "flatten":
+        return h.flatten(1)
+    if readout == "mean":
+        return h.mean(1)
+    return h[:, -1]
+
+
 @dataclass(frozen=True)
 class Config:
     """Paper configuration (Sec. V-A) where the paper gives a value.
@@ -83,13 +92,7 @@ class Model(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """x (B, H, C) -> (B, 6)."""
-        h = self.encode(x)
-        if self.cfg.readout == "flatten":
-            flat = h.flatten(1)
-        elif self.cfg.readout == "mean":
-            flat = h.mean(1)
-        else:
-            flat = h[:, -1]
+        flat = read_out(self.encode(x), self.cfg.readout)
         return torch.cat([self.elbow_head(flat), self.wrist_head(flat)], dim=1)
 
     def reconstruct(self, x: torch.Tensor) -> torch.Tensor:

@@ -20,9 +20,9 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from twin.estimation import transformer
 from twin.estimation.checkpoint import Checkpoint
 from twin.estimation.fast import FastTST
-from twin.estimation.fast import supports as fast_supports
 from twin.reproduce.context import Context, Report
 
 NAME = "table-models"
@@ -66,7 +66,7 @@ def inference_ms(ckpt: Checkpoint, calls: int, seed: int) -> dict[str, float]:
 
     with torch.inference_mode():
         out = {"eager_ms": median_ms(lambda: model(x))}
-    if fast_supports(model):
+    if isinstance(model, transformer.Model):
         fast = FastTST(model, ckpt.normaliser)
         n = ckpt.normaliser
         counts = (n.counts_mean + n.counts_std * x.numpy()[0]).astype(np.float64)[None]
