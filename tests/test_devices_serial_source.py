@@ -154,7 +154,9 @@ def test_a_device_gone_for_good_ends_with_a_device_error(tmp_path):
         os.write(dev.master, _wire(0, 5))
         assert len(_read_until(src, 5)) == 5
         dev.unplug()
-        with pytest.raises(DeviceError, match=r"no valid frame for .* \(disconnected"):
+        # The message says why the port could not be reopened (the link is gone).
+        reason = r"\(disconnected; the last reopen failed: .*No such file"
+        with pytest.raises(DeviceError, match=r"no valid frame for .* " + reason):
             while True:  # ends only by the DeviceError
                 src.read()
     finally:

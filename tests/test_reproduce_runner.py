@@ -14,7 +14,8 @@ from typer.testing import CliRunner
 
 from twin.cli import app
 from twin.errors import TwinError
-from twin.reproduce.context import check_finite
+from twin.paths import CHECKPOINTS_DIR
+from twin.reproduce.context import TRANSFORMER_MODEL, check_finite
 from twin.reproduce.runner import EXPERIMENTS, experiment_names, reproduce
 from twin.reproduce.scale import SCALES, THRESHOLDS_PCT
 
@@ -168,3 +169,21 @@ def test_a_rerun_reuses_the_trained_model_and_gives_the_same_scores(out):
     done = reproduce("importance", out, "tiny", SEED, progress=False)
     assert weights.stat().st_mtime_ns == before
     assert done["importance"]["results"]["score_pct"] == first
+
+
+def test_the_reproductions_train_the_shipped_defaults_transformer(out):
+    """The Transformer of every experiment has the shipped default's read-out and norm; the
+    baselines keep their own defaults (they have neither option)."""
+    shipped = json.loads((CHECKPOINTS_DIR / "default" / "train_config.json").read_text())
+    assert shipped["model"] == TRANSFORMER_MODEL
+    ckpts = out / "_work" / f"tiny-seed{SEED}" / "ckpt"
+    tst = json.loads((ckpts / "transformer" / "config.json").read_text())["params"]
+    assert {k: tst[k] for k in TRANSFORMER_MODEL} == TRANSFORMER_MODEL
+    for d in ckpts.iterdir():  # the seeds' and the sensor reduction's Transformers too
+        if d.name.startswith(("transformer-seed", "reduced-")):
+            params = json.loads((d / "config.json").read_text())["params"]
+            assert {k: params[k] for k in TRANSFORMER_MODEL} == TRANSFORMER_MODEL, d.name
+    assert "readout" not in json.loads((ckpts / "fcnn" / "config.json").read_text())["params"]
+    config = _json(out, "table-models")["config"]
+    assert config["transformer_model"] == TRANSFORMER_MODEL
+    assert config["train_config"]["model"] == {}

@@ -24,10 +24,13 @@ torch.set_num_threads(1)
 H = 32
 
 
-def _ckpt(name="transformer"):
+TST = {"d_model": 16, "n_heads": 2, "d_ff": 32}
+
+
+def _ckpt(name="transformer", readout="flatten"):
     torch.manual_seed(0)
-    model = build_model(name, 32, H, {"d_model": 16, "n_heads": 2, "d_ff": 32} if name ==
-                        "transformer" else {}).eval()  # fmt: skip
+    params = {**TST, "readout": readout} if name == "transformer" else {}
+    model = build_model(name, 32, H, params).eval()
     n = Normaliser(np.full(32, 500.0), np.full(32, 80.0), np.zeros(6), np.full(6, 0.1), 1)
     return Checkpoint(model, name, 32, H, n)
 
@@ -71,7 +74,7 @@ def test_fine_tuning_is_for_the_transformer():
 def _naive_fine_tune(ref, sessions, epochs, seed, lr, stride=8, batch_size=32):
     """The whole model forward at every step, as a reference for the cached encoder."""
     set_determinism(seed, 1)
-    model = build_model("transformer", 32, H, {"d_model": 16, "n_heads": 2, "d_ff": 32})
+    model = build_model("transformer", 32, H, {**TST, "readout": ref.model.cfg.readout})
     model.load_state_dict(ref.model.state_dict())
     model.eval().requires_grad_(False)
     params = [p for layer in last_fc_layers(model) for p in layer.parameters()]
@@ -93,8 +96,11 @@ def _naive_fine_tune(ref, sessions, epochs, seed, lr, stride=8, batch_size=32):
     return model
 
 
-def test_the_cached_encoder_trains_as_the_whole_model_would():
-    ref = _ckpt()
+@pytest.mark.parametrize("readout", ["flatten", "mean", "last"])
+def test_the_cached_encoder_trains_as_the_whole_model_would(readout):
+    """The cached features are what the heads take, whatever the read-out (the shipped
+    default pools over time: flattened features would not even fit its heads)."""
+    ref = _ckpt(readout=readout)
     tuned, _ = fine_tune(ref, _sessions(), epochs=3, seed=2, lr=1e-3)
     naive = _naive_fine_tune(ref, _sessions(), epochs=3, seed=2, lr=1e-3)
     for a, b in zip(last_fc_layers(tuned.model), last_fc_layers(naive), strict=True):

@@ -530,8 +530,11 @@ class EmulatorProcess:
         assert self.proc is not None
         return self.proc.wait(timeout_s)
 
-    def __exit__(self, *exc: object) -> None:
-        self._stop()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        err = self._stop()
+        if exc_type is not None and err:
+            # The block failed: what the emulator said is the first thing to read.
+            print(f"emulator stderr:\n{err}", file=sys.stderr)
 
     def _stop(self) -> str:
         proc = self.proc

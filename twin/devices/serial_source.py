@@ -76,6 +76,7 @@ class SerialSource(FsrSource):
         self._backoff_s = BACKOFF_INITIAL_S
         self._next_try_s = 0.0
         self._fd: int | None = None
+        self._last_open_error = ""  # why the latest reopen failed, for the give-up message
         if isinstance(port, str):
             self._ser: serial.SerialBase | None = None
             self._open(first=True)
@@ -129,7 +130,12 @@ class SerialSource(FsrSource):
             return
         quiet_s = time.monotonic() - self._last_ok_s
         if quiet_s >= self.give_up_s:
-            state = "disconnected" if self._ser is None else "connected but silent or garbled"
+            if self._ser is not None:
+                state = "connected but silent or garbled"
+            elif self._last_open_error:
+                state = f"disconnected; the last reopen failed: {self._last_open_error}"
+            else:
+                state = "disconnected"
             raise DeviceError(
                 f"serial port {self.port_name!r}: no valid frame for {quiet_s:.1f} s "
                 f"({state}, {self.disconnects} disconnects); giving up"
@@ -184,6 +190,7 @@ class SerialSource(FsrSource):
         except (serial.SerialException, OSError, ValueError) as exc:
             if first:
                 raise DeviceError(f"cannot open serial port {self.port_name!r}: {exc}") from exc
+            self._last_open_error = str(exc)
             return False
         self._ser = ser
         try:

@@ -171,9 +171,15 @@ def session_keys_for(ckpt: Checkpoint, manifest_keys: list[str], split: str) -> 
     return keys
 
 
-def _session_windows(
+def session_windows(
     ckpt: Checkpoint, data_dir: Path, split: str
 ) -> tuple[Manifest, list[str], WindowSet]:
+    """The dataset's manifest, the split's session keys and their stride-1 windows, normalised
+    with the checkpoint's normaliser (``split`` as in :func:`evaluate_checkpoint`).
+
+    Raises:
+        DatasetError: the sessions are shorter than one window.
+    """
     manifest = read_manifest(data_dir)
     by_key = {e.key: e for e in manifest.sessions}
     keys = session_keys_for(ckpt, list(by_key), split)
@@ -205,7 +211,7 @@ def evaluate_checkpoint(
     """
     torch.set_num_threads(threads)
     ckpt = load_checkpoint(checkpoint)
-    _, keys, windows = _session_windows(ckpt, data_dir, split)
+    _, keys, windows = session_windows(ckpt, data_dir, split)
     pred, true, model_s = predict_windows(ckpt, windows, workers=threads)
     out: dict[str, Any] = {"model": ckpt.name, "split": split, "sessions": keys}
     out.update(pose_metrics(pred, true))
@@ -242,7 +248,7 @@ def calibrate_checkpoint(
     """
     torch.set_num_threads(threads)
     ckpt = load_checkpoint(checkpoint, with_calibration=False)  # the one being replaced
-    manifest, keys, windows = _session_windows(ckpt, data_dir, split)
+    manifest, keys, windows = session_windows(ckpt, data_dir, split)
     trained_on = set(ckpt.record.get("data", {}).get("sessions_sha256", {}).values())
     shared = sorted(e.key for e in manifest.sessions if e.key in keys and e.sha256 in trained_on)
     if shared:

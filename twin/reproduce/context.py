@@ -35,6 +35,10 @@ from twin.io import atomic_write_bytes, atomic_write_json
 from twin.reproduce.scale import Scale
 
 REFERENCE_USER = "train"
+#: The Transformer the reproductions train is the shipped default's: its
+#: ``train_config.json`` "model" (the mean read-out; docs/results.md, Table I). The
+#: baselines keep their own defaults.
+TRANSFORMER_MODEL: dict[str, Any] = {"norm": "batch", "readout": "mean"}
 
 
 @dataclass
@@ -139,8 +143,9 @@ class Context:
             "reference", (REFERENCE_USER,), s.sessions, s.samples, DEFAULT_GENERATOR
         )
 
-    def train_config(self, **overrides: Any) -> TrainConfig:
-        """The paper's hyper-parameters with this scale's epochs and split."""
+    def train_config(self, model_name: str = "transformer", **overrides: Any) -> TrainConfig:
+        """The paper's hyper-parameters with this scale's epochs and split, for ``model_name``
+        (the Transformer with the shipped default's choices, :data:`TRANSFORMER_MODEL`)."""
         s = self.scale
         base = TrainConfig(
             epochs=s.epochs,
@@ -149,6 +154,7 @@ class Context:
             n_val=s.n_val,
             n_test=s.n_test,
             threads=1,
+            model=dict(TRANSFORMER_MODEL) if model_name == "transformer" else {},
         )
         return dataclasses.replace(base, **overrides)
 

@@ -77,7 +77,6 @@ def inference_ms(ckpt: Checkpoint, calls: int, seed: int) -> dict[str, float]:
 def run(ctx: Context) -> Report:
     """Trains and evaluates every model with ``scale.model_seeds`` seeds (same data and
     split); the Table I layout beside the paper's numbers."""
-    cfg = ctx.train_config()
     seeds = [ctx.seed + k for k in range(ctx.scale.model_seeds)]
     rows: list[dict[str, Any]] = []
     bar = tqdm(
@@ -87,7 +86,7 @@ def run(ctx: Context) -> Report:
     for name, seed in bar:
         bar.set_postfix(model=name, seed=seed)
         t0 = time.perf_counter()
-        ckpt, metrics = ctx.seeded(name, name, cfg, seed)
+        ckpt, metrics = ctx.seeded(name, name, ctx.train_config(name), seed)
         test = metrics["test"]
         run_row: dict[str, Any] = {k: float(test[k]) for k in _METRICS}
         run_row["seed"] = seed
@@ -133,7 +132,12 @@ def run(ctx: Context) -> Report:
             "seeds": seeds,
             "transformer_beats_paper_baselines": beats,
         },
-        config={"train_config": dataclasses.asdict(cfg), "models": list(MODELS)},
+        config={
+            # The recipe every model shares, and what the Transformer adds to it.
+            "train_config": dataclasses.asdict(ctx.train_config("baseline")),
+            "transformer_model": ctx.train_config().model,
+            "models": list(MODELS),
+        },
         figures={f"{NAME}.png": figure(rows)},
     )
 

@@ -145,13 +145,14 @@ def fine_tune(
 def _frozen_features(
     model: transformer.Model, ws: WindowSet, chunk: int = 256
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The eval-mode encoder's flattened features (N, H * d_model) of every window of ``ws``
-    and their normalised labels (N, 6)."""
+    """The eval-mode encoder's read-out (what the heads take: (N, H * d_model) flattened or
+    (N, d_model) pooled) of every window of ``ws`` and their normalised labels (N, 6)."""
     feats, labels = [], []
     with torch.no_grad():
         for start in range(0, len(ws), chunk):
             x, y = ws.batch(np.arange(start, min(start + chunk, len(ws))))
-            feats.append(model.encode(torch.from_numpy(x)).flatten(1))
+            h = model.encode(torch.from_numpy(x))
+            feats.append(transformer.read_out(h, model.cfg.readout))
             labels.append(torch.from_numpy(y))
     return torch.cat(feats), torch.cat(labels)
 
