@@ -4,7 +4,8 @@ Each checkpoint predicts every stride-1 window of the datasets (``--split all``,
 evaluate`` reads fresh donnings); the ensemble's estimate is the members' mean position in
 metres, so members with different normalisers or splits may be mixed. Prints JSON: per
 dataset, each member's and the ensemble's elbow and wrist RMSE (mm). Nothing is trained or
-written: this measures whether an ensemble is worth shipping (docs/results.md, Table I).
+written: this measures whether an ensemble is worth making (docs/results.md, Table I);
+``twin ensemble`` makes one as a checkpoint, of members that share their normaliser.
 
     python benchmarks/estimator_ensemble.py --data DIR [DIR ...] \
         --checkpoint A --checkpoint B [--checkpoint C ...] [--split all]

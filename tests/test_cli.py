@@ -23,6 +23,7 @@ WRITERS = {
     "train",
     "tune",
     "demo",
+    "ensemble",
     "reproduce",
     "record-device",
     "fmg simulate",

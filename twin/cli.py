@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "learn": ("twin.env.cli", "learn", "command"),
     "bench": ("twin.estimation.cli", "bench_app", "group"),
     "calibrate": ("twin.estimation.cli", "calibrate", "command"),
+    "ensemble": ("twin.estimation.cli", "ensemble", "command"),
     "evaluate": ("twin.estimation.cli", "evaluate", "command"),
     "train": ("twin.estimation.cli", "train", "command"),
     "tune": ("twin.estimation.cli", "tune", "command"),

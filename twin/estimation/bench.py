@@ -127,7 +127,7 @@ def latency(
     bm = bench_model(checkpoint, seed)
     ckpt = bm.ckpt
     if not isinstance(ckpt.model, transformer.Model):
-        raise CheckpointError(f"the fast path is for the transformer, not {ckpt.name}")
+        raise CheckpointError(f"bench latency times one Transformer, not {ckpt.name}")
     windows = device_windows(64, ckpt.window, seed)
     noise = random_counts(ckpt.normaliser, windows.shape, seed).astype(np.float32)
     x_norm = torch.from_numpy(ckpt.normaliser.counts(windows))

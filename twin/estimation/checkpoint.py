@@ -8,12 +8,16 @@ Layout::
     DIR/model_card.md       what it was trained on, seeds, metrics (for people)
 
 ``--checkpoint default`` (or any bare name) resolves to ``assets/checkpoints/<name>/``.
+A folder with an ``ensemble.json`` is an ensemble of such folders (:func:`make_ensemble`,
+:mod:`twin.estimation.ensemble`), loaded as one checkpoint.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,6 +30,7 @@ from torch import nn
 from twin.data.normalise import Normaliser
 from twin.errors import CheckpointError
 from twin.estimation.calibration import Calibration, load_calibration
+from twin.estimation.ensemble import ENSEMBLE_FILE, ENSEMBLE_VERSION, MAX_MEMBERS, EnsembleModel
 from twin.estimation.registry import build_model, config_dict
 from twin.frames import N_CHANNELS
 from twin.io import atomic_path, atomic_write_bytes, sha256_file
@@ -104,7 +109,13 @@ def resolve_checkpoint(spec: str | Path) -> Path:
 
 
 def save_checkpoint(out_dir: Path, ckpt: Checkpoint, model_card: str | None = None) -> Path:
-    """Writes the checkpoint files (each atomically) and returns the folder."""
+    """Writes the checkpoint files (each atomically) and returns the folder.
+
+    Raises:
+        CheckpointError: an ensemble (:func:`make_ensemble` writes its folder).
+    """
+    if isinstance(ckpt.model, EnsembleModel):
+        raise CheckpointError("an ensemble is saved by make_ensemble, not as one model")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().contiguous().clone() for k, v in ckpt.model.state_dict().items()}
@@ -182,6 +193,8 @@ def load_checkpoint(spec: str | Path, with_calibration: bool = True) -> Checkpoi
             match the config.
     """
     folder = resolve_checkpoint(spec)
+    if (folder / ENSEMBLE_FILE).is_file():
+        return _load_ensemble(folder, with_calibration)
     missing = [f for f in FILES if not (folder / f).is_file()]
     if missing:
         raise CheckpointError(f"{folder}: missing {missing}; a checkpoint holds {list(FILES)}")
@@ -235,6 +248,138 @@ def load_checkpoint(spec: str | Path, with_calibration: bool = True) -> Checkpoi
         uncertainty_m={k: float(v) for k, v in cfg.get("uncertainty_m", {}).items()},
         record=cfg.get("record", {}),
         channels=channels,
+        calibration=load_calibration(folder) if with_calibration else None,
+    )
+
+
+def ensemble_members(folder: Path) -> list[str]:
+    """The member folders (relative to ``folder``) that its ``ensemble.json`` lists.
+
+    Raises:
+        CheckpointError: bad JSON, another version, too few or too many members, or a
+            member outside the folder.
+    """
+    path = folder / ENSEMBLE_FILE
+    try:
+        raw = json.loads(path.read_text())
+        version, members = raw["ensemble_version"], [str(m) for m in raw["members"]]
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as exc:
+        raise CheckpointError(f"{path}: not an ensemble ({exc!r})") from None
+    if version != ENSEMBLE_VERSION:
+        raise CheckpointError(
+            f"{path}: ensemble_version {version!r}, this twin reads {ENSEMBLE_VERSION}"
+        )
+    if not 2 <= len(members) <= MAX_MEMBERS:
+        raise CheckpointError(f"{path}: {len(members)} members, an ensemble has 2..{MAX_MEMBERS}")
+    root = folder.resolve()
+    for rel in members:
+        if root not in (folder / rel).resolve().parents:
+            raise CheckpointError(f"{path}: member {rel!r} is not a folder inside {folder}")
+    return members
+
+
+def make_ensemble(out_dir: Path, members: list[str | Path]) -> Checkpoint:
+    """Write an ensemble folder (whole, or nothing): each member copied under ``members/``,
+    ``ensemble.json`` and a model card; returns it loaded.
+
+    Args:
+        out_dir: a new or empty folder.
+        members: member checkpoint folders or shipped names (2 or more, none an ensemble).
+
+    Raises:
+        CheckpointError: ``out_dir`` is not empty, or the members do not form an ensemble.
+    """
+    out = Path(out_dir)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CheckpointError(f"{out}: not empty; an ensemble is written into a new folder")
+    sources = [resolve_checkpoint(m) for m in members]
+    names = [f"m{i}_{src.name}" for i, src in enumerate(sources)]
+    rels = [f"members/{n}" for n in names]
+    # Built beside the target and moved there whole: a failure leaves nothing behind.
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        for src, rel in zip(sources, rels, strict=True):
+            if (src / ENSEMBLE_FILE).is_file():
+                raise CheckpointError(f"{src}: an ensemble cannot be a member")
+            (tmp / rel).mkdir(parents=True)
+            # The member's own files, not its calibration: the ensemble calibrates whole.
+            for f in (*FILES, "model_card.md"):
+                if (src / f).is_file():
+                    shutil.copyfile(src / f, tmp / rel / f)
+        doc = {"ensemble_version": ENSEMBLE_VERSION, "members": rels}
+        (tmp / ENSEMBLE_FILE).write_text(json.dumps(doc, indent=2) + "\n")
+        load_checkpoint(tmp, with_calibration=False)  # members that do not fit fail here
+        card = [
+            "# Model card: ensemble",
+            "",
+            "The mean of its members' estimates (`twin.estimation.ensemble`). Members:",
+            "",
+            *[f"- `{rel}`: copied from `{src}`" for rel, src in zip(rels, sources, strict=True)],
+            "",
+            "Each member's own card is in its folder. Calibrate the ensemble as a whole:",
+            f"`twin calibrate --checkpoint {out} --data DIR`.",
+            "",
+        ]
+        (tmp / "model_card.md").write_text("\n".join(card))
+        if out.exists():
+            out.rmdir()  # empty, checked above
+        os.replace(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return load_checkpoint(out, with_calibration=False)
+
+
+def _load_ensemble(folder: Path, with_calibration: bool) -> Checkpoint:
+    """An ensemble folder as one checkpoint whose model is the members' mean.
+
+    Raises:
+        CheckpointError: a bad ``ensemble.json``, a member that does not load or is itself
+            an ensemble, or members that do not share window, channels and normaliser.
+    """
+    rels = ensemble_members(folder)
+    members = []
+    for rel in rels:
+        if (folder / rel / ENSEMBLE_FILE).is_file():
+            raise CheckpointError(f"{folder / rel}: an ensemble cannot be a member")
+        members.append(load_checkpoint(folder / rel, with_calibration=False))
+    first = members[0]
+    for rel, m in zip(rels[1:], members[1:], strict=True):
+        for what, mine, theirs in (
+            ("window", m.window, first.window),
+            ("channels", (m.n_channels, m.channels), (first.n_channels, first.channels)),
+            ("normaliser", m.normaliser.to_json(), first.normaliser.to_json()),
+        ):
+            if mine != theirs:
+                raise CheckpointError(
+                    f"{folder / ENSEMBLE_FILE}: member {rel!r} has another {what} than "
+                    f"{rels[0]!r} (members are trained on the same data and split)"
+                )
+    # The members' split, where they agree (``twin evaluate --split test``), and every
+    # session any of them trained on (``twin calibrate`` refuses those).
+    splits = [m.record.get("split") for m in members]
+    trained_on: dict[str, str] = {}
+    for m in members:
+        trained_on.update(m.record.get("data", {}).get("sessions_sha256", {}))
+    record: dict[str, Any] = {
+        "ensemble_members": rels,
+        "data": {"sessions_sha256": trained_on},
+        **({"split": splits[0]} if all(s == splits[0] for s in splits) else {}),
+    }
+    # A member's validation RMSE is not the ensemble's: the larger one, an upper bound.
+    uncertainty = {
+        j: max(float(m.uncertainty_m.get(j, math.nan)) for m in members)
+        for j in first.uncertainty_m
+    }
+    return Checkpoint(
+        model=EnsembleModel([m.model for m in members]).eval(),
+        name="ensemble",
+        n_channels=first.n_channels,
+        window=first.window,
+        normaliser=first.normaliser,
+        uncertainty_m=uncertainty,
+        record=record,
+        channels=first.channels,
         calibration=load_calibration(folder) if with_calibration else None,
     )
 

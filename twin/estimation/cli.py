@@ -111,6 +111,34 @@ def calibrate(
     )
 
 
+def ensemble(
+    member: list[str] = typer.Option(
+        ..., help="A member checkpoint (folder or shipped name); give it 2 or more times."
+    ),
+    out: Path = typer.Option(..., help="New folder for the ensemble."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Make an ensemble checkpoint: the mean of its members' estimates.
+
+    The members must share the window, the channels and the normaliser (trained on the
+    same data and split). Calibrate the result with ``twin calibrate`` before trials.
+    """
+    from twin.estimation.checkpoint import make_ensemble
+
+    ckpt = make_ensemble(out, list(member))
+    if as_json:
+        result = {
+            "out": str(out),
+            "members": ckpt.record["ensemble_members"],
+            "sources": list(member),
+            "window": ckpt.window,
+            "uncertainty_m": ckpt.uncertainty_m,
+        }
+        typer.echo(json.dumps(result, indent=2))
+        return
+    typer.echo(f"wrote an ensemble of {len(member)} members to {out} ({ckpt.window}-sample window)")
+
+
 @bench_app.command("latency")
 def latency(
     checkpoint: str | None = typer.Option(

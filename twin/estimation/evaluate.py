@@ -16,10 +16,9 @@ from twin.data.manifest import Manifest, load_session, read_manifest
 from twin.data.normalise import Normaliser
 from twin.data.windows import TEST_STRIDE, WindowSet
 from twin.errors import DatasetError
-from twin.estimation import transformer
 from twin.estimation.calibration import Calibration, coverage, fit_calibration, save_calibration
 from twin.estimation.checkpoint import Checkpoint, load_checkpoint, resolve_checkpoint
-from twin.estimation.fast import FastTST
+from twin.estimation.fast import FastEnsemble, FastTST, fast_path
 
 JOINTS = ("elbow", "wrist")
 AXES = ("x", "y", "z")
@@ -61,7 +60,8 @@ def predict_windows(
         ckpt: the estimator.
         windows: normalised windows (the checkpoint's normaliser).
         batch_size: windows per model call.
-        fast: run the TST on the numpy fast path (eager for the other models).
+        fast: run the TST (or an ensemble of TSTs) on the numpy fast path (eager for the
+            other models).
         workers: fast path only: split the windows over this many forked processes (one
             BLAS thread each; Python threads would serialise on the GIL between the many
             small numpy calls). The predictions do not depend on it.
@@ -75,7 +75,7 @@ def predict_windows(
     if len(windows) == 0:
         return np.zeros((0, 6)), np.zeros((0, 6)), 0.0
     run = _eager_m(ckpt)
-    if fast and isinstance(ckpt.model, transformer.Model):
+    if fast:
         # The windows are already normalised: fold an identity counts normaliser.
         n_in = windows.x.shape[1]
         identity = Normaliser(
@@ -85,10 +85,11 @@ def predict_windows(
             pose_std_m=n.pose_std_m,
             n_samples=n.n_samples,
         )
-        fast_tst = FastTST(ckpt.model, identity)
-        if workers > 1 and len(windows) >= 2 * batch_size:
-            return _predict_forked(fast_tst, windows, batch_size, workers, n)
-        run = fast_tst.forward_batch
+        fast_tst = fast_path(ckpt.model, identity)
+        if fast_tst is not None:
+            if workers > 1 and len(windows) >= 2 * batch_size:
+                return _predict_forked(fast_tst, windows, batch_size, workers, n)
+            run = fast_tst.forward_batch
     return _predict_range(run, windows, 0, len(windows), batch_size, n)
 
 
@@ -112,7 +113,7 @@ def _predict_range(
 
 
 # What forked workers of _predict_forked read (set before the fork, inherited, not pickled).
-_forked: tuple[FastTST, WindowSet, int, Normaliser] | None = None
+_forked: tuple[FastTST | FastEnsemble, WindowSet, int, Normaliser] | None = None
 
 
 def _forked_part(bounds: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
@@ -125,7 +126,11 @@ def _forked_part(bounds: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _predict_forked(
-    fast_tst: FastTST, windows: WindowSet, batch_size: int, workers: int, n: Normaliser
+    fast_tst: FastTST | FastEnsemble,
+    windows: WindowSet,
+    batch_size: int,
+    workers: int,
+    n: Normaliser,
 ) -> tuple[np.ndarray, np.ndarray, float]:
     global _forked
     _forked = (fast_tst, windows, batch_size, n)

@@ -39,6 +39,7 @@ import torch
 from twin.data.normalise import Normaliser
 from twin.estimation import transformer
 from twin.estimation.blas import single_blas_thread
+from twin.estimation.ensemble import EnsembleModel
 
 # A row whose unshifted exp2 sums below this (or overflows) is redone in the stable form.
 _MIN_ROW_SUM = 1e-30
@@ -389,6 +390,53 @@ class FastTST:
         """Forgets the streamed frames (e.g. after a gap in the stream)."""
         self._head = 0
         self.n_pushed = 0
+
+
+class FastEnsemble:
+    """The fast path of an ensemble of TSTs: each member's :class:`FastTST`, averaged.
+
+    Args:
+        model: the ensemble (every member a TST).
+        normaliser: the members' shared normaliser.
+    """
+
+    def __init__(self, model: EnsembleModel, normaliser: Normaliser) -> None:
+        self.members = [FastTST(m, normaliser) for m in model.members]
+        self.window = self.members[0].window
+
+    def forward_batch(self, counts: np.ndarray) -> np.ndarray:
+        """Windows of raw counts (B, H, 32) -> the members' mean poses (B, 6), metres."""
+        total = self.members[0].forward_batch(counts)
+        for m in self.members[1:]:
+            total += m.forward_batch(counts)
+        return total / F32(len(self.members))
+
+    def push(self, counts: np.ndarray) -> np.ndarray | None:
+        """Streams one frame (32,) to every member; their mean pose once H frames are in."""
+        poses = [m.push(counts) for m in self.members]
+        total = poses[0]
+        if total is None:  # every member has seen the same frames
+            return None
+        for pose in poses[1:]:
+            assert pose is not None
+            total += pose
+        return total / F32(len(self.members))
+
+    def reset(self) -> None:
+        """Forgets the streamed frames in every member."""
+        for m in self.members:
+            m.reset()
+
+
+def fast_path(model: torch.nn.Module, normaliser: Normaliser) -> FastTST | FastEnsemble | None:
+    """The numpy fast path for a TST or an ensemble of TSTs; None for any other model."""
+    if isinstance(model, transformer.Model):
+        return FastTST(model, normaliser)
+    if isinstance(model, EnsembleModel) and all(
+        isinstance(m, transformer.Model) for m in model.members
+    ):
+        return FastEnsemble(model, normaliser)
+    return None
 
 
 def gemm_rate_flops(n: int = 256, repeats: int = 50) -> float:

@@ -1,8 +1,9 @@
 """Streaming estimation at 100 Hz: one FSR frame in, the current arm pose out.
 
 Keeps the last H frames in a ring buffer under the checkpoint's frozen normaliser and
-returns None until the buffer is full. The paper-config TST runs on the numpy fast path
-(:class:`twin.estimation.fast.FastTST`); any other model runs eagerly with batch 1.
+returns None until the buffer is full. The paper-config TST (and an ensemble of them) runs
+on the numpy fast path (:func:`twin.estimation.fast.fast_path`); any other model runs
+eagerly with batch 1.
 """
 
 from __future__ import annotations
@@ -15,9 +16,8 @@ import numpy as np
 import torch
 
 from twin.errors import InputFormatError
-from twin.estimation import transformer
 from twin.estimation.checkpoint import Checkpoint, load_checkpoint
-from twin.estimation.fast import FastTST
+from twin.estimation.fast import fast_path
 from twin.estimation.null import NullEstimator
 from twin.frames import ADC_MAX_COUNT, N_CHANNELS
 
@@ -68,11 +68,7 @@ class StreamingEstimator:
                 counts_mean=norm.counts_mean[self._channels],
                 counts_std=norm.counts_std[self._channels],
             )
-        self._fast = (
-            FastTST(self.ckpt.model, norm)
-            if fast and isinstance(self.ckpt.model, transformer.Model)
-            else None
-        )
+        self._fast = fast_path(self.ckpt.model, norm) if fast else None
         self._ring = np.zeros((2 * self.window, N_CHANNELS), np.float64)
         self._head = 0
         self._count = 0
