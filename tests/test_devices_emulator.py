@@ -209,3 +209,14 @@ def test_stale_pty_link_is_reused_and_only_the_own_link_is_removed(tmp_path):
     emu.close()
     assert link.read_text() == "not yours"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ttyFMG0"]  # no temp link left
+
+
+def test_a_failing_block_shows_what_the_emulator_said(capfd):
+    """A test that fails inside the block gets the emulator's stderr beside its own error."""
+    with (
+        pytest.raises(RuntimeError, match="the host gave up"),
+        EmulatorProcess(["--frames", "10"]),
+    ):
+        raise RuntimeError("the host gave up")
+    err = capfd.readouterr().err
+    assert "emulator stderr:" in err and "emulated FMG device on" in err
