@@ -34,15 +34,16 @@ def _normaliser(seed: int = 0) -> Normaliser:
     )  # fmt: skip
 
 
-def _member(tmp_path, name, params, seed, normaliser=None, split=("a", "b")):
+def _member(tmp_path, name, params, seed, normaliser=None):
+    """A saved member trained (so its record says) on session a, tested on b."""
     torch.manual_seed(seed)
     model = build_model(name, 32, H, params).eval()
     record = {
-        "split": {"train": [split[0]], "val": [], "test": [split[1]]},
-        "data": {"sessions_sha256": {split[0]: f"sha-{split[0]}"}},
+        "split": {"train": ["a"], "val": [], "test": ["b"]},
+        "data": {"sessions_sha256": {"a": "sha-a"}},
     }
-    ck = Checkpoint(model, name, 32, H, normaliser or _normaliser(), {"elbow": 0.04 + seed * 0.01,
-                    "wrist": 0.07}, record)  # fmt: skip
+    uncertainty = {"elbow": 0.04 + seed * 0.01, "wrist": 0.07}
+    ck = Checkpoint(model, name, 32, H, normaliser or _normaliser(), uncertainty, record)
     return save_checkpoint(tmp_path / f"{name}{seed}", ck, "# card\n")
 
 

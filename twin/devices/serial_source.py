@@ -193,6 +193,7 @@ class SerialSource(FsrSource):
             self._last_open_error = str(exc)
             return False
         self._ser = ser
+        self._last_open_error = ""
         try:
             self._fd = ser.fileno()
         except (AttributeError, io.UnsupportedOperation, serial.SerialException):

@@ -309,7 +309,9 @@ def make_ensemble(out_dir: Path, members: list[str | Path]) -> Checkpoint:
                     shutil.copyfile(src / f, tmp / rel / f)
         doc = {"ensemble_version": ENSEMBLE_VERSION, "members": rels}
         (tmp / ENSEMBLE_FILE).write_text(json.dumps(doc, indent=2) + "\n")
-        load_checkpoint(tmp, with_calibration=False)  # members that do not fit fail here
+        # Members that do not fit fail here; the checkpoint holds no path, so it is the
+        # one returned once the folder has moved.
+        ckpt = load_checkpoint(tmp, with_calibration=False)
         card = [
             "# Model card: ensemble",
             "",
@@ -327,7 +329,7 @@ def make_ensemble(out_dir: Path, members: list[str | Path]) -> Checkpoint:
         os.replace(tmp, out)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return load_checkpoint(out, with_calibration=False)
+    return ckpt
 
 
 def _load_ensemble(folder: Path, with_calibration: bool) -> Checkpoint:
@@ -368,8 +370,9 @@ def _load_ensemble(folder: Path, with_calibration: bool) -> Checkpoint:
     }
     # A member's validation RMSE is not the ensemble's: the larger one, an upper bound.
     uncertainty = {
-        j: max(float(m.uncertainty_m.get(j, math.nan)) for m in members)
+        j: max(float(m.uncertainty_m[j]) for m in members)
         for j in first.uncertainty_m
+        if all(j in m.uncertainty_m for m in members)
     }
     return Checkpoint(
         model=EnsembleModel([m.model for m in members]).eval(),
