@@ -137,6 +137,22 @@ def test_transfer_users_differ_in_body_and_have_both_errors(out):
                 share = (r[f"{joint}_zs_mm"] - r[f"{joint}_ft_mm"]) / gap
                 assert r[f"{joint}_recovered"] == pytest.approx(share)
         assert set(r["ft_sessions"]).isdisjoint(r["test_sessions"])
+        folds = r["folds"]
+        assert len(folds) == SCALES["tiny"].transfer_folds
+        assert folds[0]["test_sessions"] == r["test_sessions"]  # fold 0: the paper's split
+        assert folds[0]["wrist_ft_mm"] == r["wrist_ft_mm"]
+        tests = [f["test_sessions"][0] for f in folds]
+        assert len(set(tests)) == len(tests)
+        for f in folds:
+            assert set(f["ft_sessions"]).isdisjoint(f["test_sessions"])
+            assert set(f["ft_sessions"]) | set(f["test_sessions"]) == set(tests)
+        for joint in ("elbow", "wrist"):
+            zs = np.mean([f[f"{joint}_zs_mm"] for f in folds])
+            assert r[f"{joint}_zs_folds_mm"] == pytest.approx(zs)
+            ft = r[f"{joint}_ft_folds_mm"]
+            gap = zs - rows[0][f"{joint}_zs_mm"]
+            expected = None if gap <= 0 else pytest.approx((zs - ft) / gap)
+            assert r[f"{joint}_recovered_folds"] == expected
 
 
 def test_hri_table_covers_both_scenarios(out):

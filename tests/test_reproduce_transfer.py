@@ -8,14 +8,18 @@ import torch
 from twin.data.normalise import Normaliser
 from twin.data.session import SessionArrays
 from twin.data.windows import WindowSet
-from twin.estimation.checkpoint import Checkpoint
+from twin.errors import CheckpointError
+from twin.estimation.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
 from twin.estimation.registry import build_model
 from twin.estimation.train import set_determinism
+from twin.reproduce.scale import SCALES
 from twin.reproduce.transfer import (
     FT_LR,
     FT_LR_EXTRA,
+    checkpoint_reference,
     extra_epochs,
     fine_tune,
+    fold_test_indices,
     last_fc_layers,
     recovered_share,
 )
@@ -118,3 +122,31 @@ def test_recovered_share_of_the_zero_shot_gap():
     assert recovered_share(300.0, 240.0, 200.0) == pytest.approx(0.6)
     assert recovered_share(300.0, 320.0, 200.0) == pytest.approx(-0.2)  # fine-tuning hurt
     assert recovered_share(190.0, 180.0, 200.0) is None  # no gap to recover
+
+
+def test_the_small_scale_takes_the_shipped_default_with_its_recorded_test_error():
+    """The paper fine-tunes the model trained on all the reference user's sessions; at the
+    small scale that is the shipped default, whose train row is its training's test set."""
+    assert SCALES["small"].transfer_checkpoint == "default"
+    assert SCALES["paper"].transfer_checkpoint == "run"
+    ckpt, metrics = checkpoint_reference("default")
+    test = load_checkpoint("default").record["metrics"]["test"]
+    assert metrics["test"]["wrist_rmse_mm"] == test["wrist_rmse_mm"] > 0
+    assert last_fc_layers(ckpt.model)[1] is ckpt.model.wrist_head[-1]
+
+
+def test_a_checkpoint_without_test_metrics_or_not_a_transformer_is_refused(tmp_path):
+    save_checkpoint(tmp_path / "tst", _ckpt())  # no training record
+    with pytest.raises(CheckpointError, match="no test metrics"):
+        checkpoint_reference(str(tmp_path / "tst"))
+    save_checkpoint(tmp_path / "fcnn", _ckpt("fcnn"))
+    with pytest.raises(TypeError, match="Transformer"):
+        checkpoint_reference(str(tmp_path / "fcnn"))
+
+
+def test_folds_hold_out_the_last_session_first_then_those_before_it():
+    assert fold_test_indices(3, 1) == [2]  # the paper's split
+    assert fold_test_indices(3, 3) == [2, 1, 0]
+    for sessions, folds in ((3, 0), (3, 4), (1, 1)):
+        with pytest.raises(ValueError, match="folds"):
+            fold_test_indices(sessions, folds)

@@ -35,8 +35,13 @@ class Scale:
         importance_repeats: permutations per sensor (scores averaged).
         session_counts: the K values of the sessions experiment (increasing).
         session_draws: random session draws per K.
-        transfer_sessions: sessions per new user: all but the last fine-tune, the last tests.
+        transfer_sessions: sessions per new user (in the paper's split all but the last
+            fine-tune and the last tests; ``transfer_folds`` rotates the test session).
         transfer_samples: samples per new-user session.
+        transfer_folds: how many of a user's sessions take a turn as its test session (the
+            others fine-tune): the last first (the paper's single split, the table's main
+            columns), then those before it; the mean over the folds is reported beside it,
+            since one test donning moves a user's error by tens of mm.
         ft_epochs: fine-tuning epochs (the paper's lr 1e-5, last FC layers only; the paper
             gives no count; at the small scale, twice 1,000 epochs' optimiser travel at
             lr 1e-3 gains nothing more).
@@ -46,6 +51,10 @@ class Scale:
             ``sensor-reduction`` (mean +/- sd over them).
         hri_checkpoint: estimator of the trials: ``run`` (this run's Transformer) or a
             checkpoint name or folder (``default``: the shipped one).
+        transfer_checkpoint: the model ``transfer`` takes to the new users, zero-shot and
+            fine-tuned: ``run`` (this run's Transformer) or a Transformer checkpoint name or
+            folder (``default``: the shipped one, trained at the paper's size on the
+            reference user, as the paper's transfer model was).
     """
 
     name: str
@@ -63,10 +72,12 @@ class Scale:
     session_draws: int
     transfer_sessions: int
     transfer_samples: int
+    transfer_folds: int
     ft_epochs: int
     hri_trials: int
     hri_policies: tuple[str, ...]
     hri_checkpoint: str
+    transfer_checkpoint: str
     model_seeds: int = 3
 
     @property
@@ -97,10 +108,12 @@ SCALES: dict[str, Scale] = {
             session_draws=2,
             transfer_sessions=3,
             transfer_samples=800,
+            transfer_folds=3,
             ft_epochs=2,
             hri_trials=1,
             hri_policies=("oracle",),
             hri_checkpoint="default",
+            transfer_checkpoint="default",
             model_seeds=1,
         ),
         Scale(
@@ -119,10 +132,12 @@ SCALES: dict[str, Scale] = {
             session_draws=3,
             transfer_sessions=3,
             transfer_samples=4_000,
+            transfer_folds=3,
             ft_epochs=1_000,
             hri_trials=4,
             hri_policies=("oracle", "pause_resume"),
             hri_checkpoint="default",
+            transfer_checkpoint="default",
         ),
         Scale(
             name="paper",
@@ -140,10 +155,12 @@ SCALES: dict[str, Scale] = {
             session_draws=15,
             transfer_sessions=3,
             transfer_samples=10_000,
+            transfer_folds=3,
             ft_epochs=1_000,
             hri_trials=60,
             hri_policies=("oracle", "none", "pause_resume", "ssm"),
             hri_checkpoint="run",
+            transfer_checkpoint="run",
         ),
     )
 }

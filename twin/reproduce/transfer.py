@@ -3,8 +3,11 @@
 The new users are the paper's (CC, SW, UAC), built by the twin (:mod:`twin.reproduce.users`:
 MyoArm scaled from SW, harness and band refitted from CC, SW and UAC). Each contributes
 ``transfer_sessions`` sessions of ``transfer_samples`` (paper: 2 x 10,000 to fine-tune and
-10,000 to test), each a new motion and a new donning. Zero-shot: the run's reference
-Transformer on the test session. Fine-tuning, as the paper: only the last layer of each FC
+10,000 to test), each a new motion and a new donning. Zero-shot: the scale's
+``transfer_checkpoint`` on the test session: the shipped default at the tiny and small scales
+(trained at the paper's size on the reference user, as the paper's transfer model was; the
+small scale's own Transformer is 80+ mm from it), this run's reference Transformer at the
+paper scale. Fine-tuning, as the paper: only the last layer of each FC
 head (elbow and wrist) is retrained, lr 1e-5, on the fine-tuning sessions; the frozen
 normaliser and encoder stay the reference user's. The paper gives no epoch count; at lr 1e-5
 Adam moves a weight about 1e-5 per step, so the scale's ``ft_epochs`` is large (1,000 at the
@@ -27,8 +30,9 @@ from twin.body.profile import PAPER_PROFILES
 from twin.data.manifest import load_session, read_manifest
 from twin.data.session import SessionArrays
 from twin.data.windows import TEST_STRIDE, WindowSet
+from twin.errors import CheckpointError
 from twin.estimation import transformer
-from twin.estimation.checkpoint import Checkpoint
+from twin.estimation.checkpoint import Checkpoint, load_checkpoint
 from twin.estimation.evaluate import pose_metrics, predict_windows
 from twin.estimation.train import set_determinism
 from twin.reproduce.context import REFERENCE_USER, Context, Report, plus_minus
@@ -157,16 +161,92 @@ def _frozen_features(
     return torch.cat(feats), torch.cat(labels)
 
 
+def reference_model(ctx: Context) -> tuple[Checkpoint, dict]:
+    """The model taken to the new users (the scale's ``transfer_checkpoint``) and its
+    metrics on the reference user's own test sessions (``{"test": {...}}``)."""
+    spec = ctx.scale.transfer_checkpoint
+    if spec == "run":
+        return ctx.reference_transformer()
+    return checkpoint_reference(spec)
+
+
+def checkpoint_reference(spec: str) -> tuple[Checkpoint, dict]:
+    """A trained Transformer checkpoint and the test metrics its training recorded.
+
+    Args:
+        spec: a checkpoint name (``default``) or folder.
+
+    Raises:
+        CheckpointError: the record has no test metrics (the train row's error).
+        TypeError: not the paper's Transformer (its heads are what is fine-tuned).
+    """
+    ckpt = load_checkpoint(spec)
+    last_fc_layers(ckpt.model)
+    test = ckpt.record.get("metrics", {}).get("test") or {}
+    if not {"elbow_rmse_mm", "wrist_rmse_mm"} <= set(test):
+        raise CheckpointError(
+            f"transfer checkpoint {spec!r}: its record has no test metrics (record.metrics."
+            "test.elbow_rmse_mm / wrist_rmse_mm), which the train row reports; a checkpoint "
+            "written by `twin train` has them"
+        )
+    return ckpt, {"test": test}
+
+
 def _metrics(ckpt: Checkpoint, sessions: list[SessionArrays]) -> dict:
     ws = WindowSet(sessions, ckpt.normaliser, ckpt.window, TEST_STRIDE, ckpt.channels or None)
     pred, true, _ = predict_windows(ckpt, ws)
     return pose_metrics(pred, true)
 
 
+def fold_test_indices(n_sessions: int, folds: int) -> list[int]:
+    """The test session of each fold: the last first (the paper's split), then the ones
+    before it; the other sessions of a fold fine-tune.
+
+    Raises:
+        ValueError: fewer than two sessions, or more folds than sessions.
+    """
+    if n_sessions < 2 or not 1 <= folds <= n_sessions:
+        raise ValueError(
+            f"{folds} transfer folds over {n_sessions} sessions: a fold tests on one session "
+            "and fine-tunes on the others, so 1 <= folds <= sessions and sessions >= 2"
+        )
+    return [n_sessions - 1 - f for f in range(folds)]
+
+
+def _fold(
+    ref_ckpt: Checkpoint,
+    sessions: list[SessionArrays],
+    keys: list[str],
+    test: int,
+    epochs: int,
+    seed: int,
+) -> tuple[dict, dict, dict, list[float]]:
+    """Session ``test`` held out, the others fine-tune.
+
+    Returns:
+        The fold's summary (sessions, elbow and wrist RMSE zero-shot and fine-tuned), the
+        zero-shot and fine-tuned metrics, and the fine-tuning loss per epoch.
+    """
+    held_out = [sessions[test]]
+    zs = _metrics(ref_ckpt, held_out)
+    tuned, losses = fine_tune(
+        ref_ckpt, [x for k, x in enumerate(sessions) if k != test], epochs, seed
+    )
+    ft = _metrics(tuned, held_out)
+    summary: dict = {
+        "test_sessions": [keys[test]],
+        "ft_sessions": [key for k, key in enumerate(keys) if k != test],
+    }
+    for joint in ("elbow", "wrist"):
+        summary[f"{joint}_zs_mm"] = zs[f"{joint}_rmse_mm"]
+        summary[f"{joint}_ft_mm"] = ft[f"{joint}_rmse_mm"]
+    return summary, zs, ft, losses
+
+
 def run(ctx: Context) -> Report:
     """Zero-shot and fine-tuned errors of the three new users; the user table."""
     s = ctx.scale
-    ref_ckpt, ref_metrics = ctx.reference_transformer()
+    ref_ckpt, ref_metrics = reference_model(ctx)
     data_dir = ctx.dataset(
         "transfer", TRANSFER_USERS, s.transfer_sessions, s.transfer_samples, GENERATOR
     )
@@ -179,25 +259,32 @@ def run(ctx: Context) -> Report:
             (e for e in manifest.sessions if e.user == user), key=lambda e: e.session_index
         )
         sessions = [load_session(data_dir, e) for e in entries]
-        ft_sessions, test_sessions = sessions[:-1], sessions[-1:]
         t0 = time.perf_counter()
-        zs = _metrics(ref_ckpt, test_sessions)
-        tuned, losses = fine_tune(ref_ckpt, ft_sessions, s.ft_epochs, ctx.seed + 1 + i)
-        ft = _metrics(tuned, test_sessions)
+        keys = [e.key for e in entries]
+        runs = [
+            _fold(ref_ckpt, sessions, keys, test, s.ft_epochs, ctx.seed + 1 + i)
+            for test in fold_test_indices(len(sessions), s.transfer_folds)
+        ]
+        folds = [summary for summary, *_ in runs]
+        # Fold 0 is the paper's split (the last session tests): the table's main columns.
+        _, zs, ft, losses = runs[0]
         row = _row(user, describe_user(user), zs, ft, losses)
+        ft_sessions, test_sessions = sessions[:-1], sessions[-1:]
         extra, extra_losses = fine_tune(
             ref_ckpt, ft_sessions, extra_epochs(s.ft_epochs), ctx.seed + 1 + i, lr=FT_LR_EXTRA
         )
         fx = _metrics(extra, test_sessions)
         ref_test = ref_metrics["test"]
-        row.update(
-            {
-                f"{joint}_recovered": recovered_share(
-                    zs[f"{joint}_rmse_mm"], ft[f"{joint}_rmse_mm"], ref_test[f"{joint}_rmse_mm"]
-                )
-                for joint in ("elbow", "wrist")
-            }
-        )
+        for joint in ("elbow", "wrist"):
+            ref_mm = ref_test[f"{joint}_rmse_mm"]
+            row[f"{joint}_recovered"] = recovered_share(
+                zs[f"{joint}_rmse_mm"], ft[f"{joint}_rmse_mm"], ref_mm
+            )
+            row[f"{joint}_zs_folds_mm"] = float(np.mean([f[f"{joint}_zs_mm"] for f in folds]))
+            row[f"{joint}_ft_folds_mm"] = float(np.mean([f[f"{joint}_ft_mm"] for f in folds]))
+            row[f"{joint}_recovered_folds"] = recovered_share(
+                row[f"{joint}_zs_folds_mm"], row[f"{joint}_ft_folds_mm"], ref_mm
+            )
         row.update(
             elbow_ft_lr1e3_mm=fx["elbow_rmse_mm"],
             elbow_ft_lr1e3_sd_mm=fx["elbow_std_mm"],
@@ -206,15 +293,17 @@ def run(ctx: Context) -> Report:
             ft_lr1e3_loss=extra_losses,
         )
         row["seconds"] = time.perf_counter() - t0
-        row["ft_sessions"] = [e.key for e in entries[:-1]]
-        row["test_sessions"] = [e.key for e in entries[-1:]]
+        row["ft_sessions"] = folds[0]["ft_sessions"]
+        row["test_sessions"] = folds[0]["test_sessions"]
+        row["folds"] = folds
         rows.append(row)
     return Report(
         name=NAME,
         title="Transfer to new users: zero-shot and fine-tuned (twin beside the paper)",
-        markdown=markdown(rows),
+        markdown=markdown(rows, s.transfer_checkpoint),
         results={"rows": rows},
         config={
+            "reference_model": s.transfer_checkpoint,
             "fine_tune": {
                 "lr": FT_LR,
                 "extra_lr": FT_LR_EXTRA,
@@ -224,6 +313,7 @@ def run(ctx: Context) -> Report:
                 "epochs": s.ft_epochs,
                 "batch_size": 32,
                 "sessions": s.transfer_sessions - 1,
+                "folds": s.transfer_folds,
                 "samples_per_session": s.transfer_samples,
             },
             "test_samples": s.transfer_samples,
@@ -276,13 +366,19 @@ def _row(user: str, body: dict, zs: dict, ft: dict | None, losses: list[float]) 
     }
 
 
-def markdown(rows: list[dict]) -> str:
-    """The user table: anthropometrics, ZS and FT errors, twin then paper."""
+def markdown(rows: list[dict], reference: str) -> str:
+    """The user table: anthropometrics, ZS and FT errors, twin then paper.
+
+    Args:
+        rows: the train row, then one per new user.
+        reference: the scale's ``transfer_checkpoint`` (named under the table).
+    """
     lines = [
         "| user | CC (cm) | SW (cm) | UAC (cm) | arm scale | elbow ZS | elbow FT | wrist ZS | "
-        "wrist FT | gap recovered: elbow / wrist | paper elbow ZS / FT | paper wrist ZS / FT | "
+        "wrist FT | gap recovered: elbow / wrist | every session testing once: ZS -> FT, "
+        "recovered (elbow; wrist) | paper elbow ZS / FT | paper wrist ZS / FT | "
         "FT at lr 1e-3: elbow / wrist |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in rows:
         p = r["paper"]
@@ -292,7 +388,7 @@ def markdown(rows: list[dict]) -> str:
             f"{plus_minus(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
             f"{plus_minus(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
             f"{plus_minus(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
-            f"{_shares(r)} | "
+            f"{_shares(r)} | {_folds(r)} | "
             f"{plus_minus(p['elbow_zs_mm'], p['elbow_zs_sd_mm'])} / "
             f"{plus_minus(p['elbow_ft_mm'], p['elbow_ft_sd_mm'])} | "
             f"{plus_minus(p['wrist_zs_mm'], p['wrist_zs_sd_mm'])} / "
@@ -305,12 +401,37 @@ def markdown(rows: list[dict]) -> str:
         "Errors in mm (RMSE +/- sd of the Euclidean error). FT: the paper's fine-tuning (last "
         "layer of each FC head, lr 1e-5; the paper does not state its epochs). Gap recovered: "
         "(ZS - FT) / (ZS - the train row's error), the share of the user's zero-shot gap that "
-        "fine-tuning removes. The last column fine-tunes the same layers at lr 1e-3 for the "
-        "same optimiser travel (lr x steps): where it matches FT, the paper's lr has "
-        "converged. The train row is the reference user's own test sessions. The paper's "
-        "table header says mm, but its CC/SW/UAC values are centimetres.",
+        'fine-tuning removes. "Every session testing once": the mean RMSE over folds in '
+        "which each of the user's sessions in turn is the test session and the others "
+        "fine-tune (the first fold is the main columns' split). The last column fine-tunes "
+        "the same layers at lr 1e-3 for the same optimiser travel (lr x steps): where it "
+        "matches FT, the paper's lr has converged. The train row is the reference user's "
+        "own test sessions. The paper's table header says mm, but its CC/SW/UAC values are "
+        "centimetres.",
+        "",
+        "Model: "
+        + (
+            "this run's reference Transformer."
+            if reference == "run"
+            else f"checkpoint `{reference}` (its train row: the test sessions its training "
+            "recorded)."
+        ),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _folds(r: dict) -> str:
+    """The fold means and their recovered shares ("-" for the reference user)."""
+    if r["wrist_ft_mm"] is None:
+        return "-"
+    cells = []
+    for joint in ("elbow", "wrist"):
+        share = r[f"{joint}_recovered_folds"]
+        cells.append(
+            f"{r[f'{joint}_zs_folds_mm']:.0f} -> {r[f'{joint}_ft_folds_mm']:.0f}, "
+            + ("no gap" if share is None else f"{100 * share:.0f} %")
+        )
+    return f"{'; '.join(cells)} ({len(r['folds'])} folds)"
 
 
 def _shares(r: dict) -> str:
