@@ -45,7 +45,9 @@ def main() -> None:
 
     true_ref: np.ndarray | None = None
     bins = np.zeros(0, dtype=np.int64)
-    out: dict = {"data": str(args.data), "split": args.split, "edges_mps": None, "models": {}}
+    # The last bin is open: its upper edge is written as null (JSON has no infinity).
+    edges = [float(x) if np.isfinite(x) else None for x in SPEED_EDGES_MPS]
+    out: dict = {"data": str(args.data), "split": args.split, "edges_mps": edges, "models": {}}
     for spec in args.checkpoint:
         ckpt = load_checkpoint(spec)
         _, keys, windows = session_windows(ckpt, args.data, args.split)
@@ -69,7 +71,6 @@ def main() -> None:
             ]
             for j, e in err.items()
         } | {f"{j}_rmse_all_mm": round(float(np.sqrt(np.mean(e**2))), 1) for j, e in err.items()}
-    out["edges_mps"] = [float(x) for x in SPEED_EDGES_MPS]
     print(json.dumps(out, indent=1))
 
 
