@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.estimation.checkpoint import load_checkpoint
-from twin.estimation.evaluate import predict_windows, session_windows
+from twin.estimation.calibration import joint_errors_m
+from twin.estimation.evaluate import predict_checkpoints
 
 #: Bin edges of the true elbow's speed (m/s): still, slow, moderate, fast, reaching.
 SPEED_EDGES_MPS = (0.0, 0.05, 0.15, 0.3, 0.6, np.inf)
@@ -43,34 +43,31 @@ def main() -> None:
     ap.add_argument("--split", default="test", help="test, val, train or all (twin evaluate)")
     args = ap.parse_args()
 
-    true_ref: np.ndarray | None = None
-    bins = np.zeros(0, dtype=np.int64)
+    keys, windows, true, preds = predict_checkpoints(args.checkpoint, args.data, args.split)
+    starts = np.flatnonzero(np.r_[True, np.diff(windows.index.session) != 0])
+    bins = np.digitize(elbow_speed_mps(true, starts), SPEED_EDGES_MPS[1:-1])
+    n_bins = len(SPEED_EDGES_MPS) - 1
     # The last bin is open: its upper edge is written as null (JSON has no infinity).
     edges = [float(x) if np.isfinite(x) else None for x in SPEED_EDGES_MPS]
-    out: dict = {"data": str(args.data), "split": args.split, "edges_mps": edges, "models": {}}
-    for spec in args.checkpoint:
-        ckpt = load_checkpoint(spec)
-        _, keys, windows = session_windows(ckpt, args.data, args.split)
-        pred, true, _ = predict_windows(ckpt, windows)
-        if true_ref is None:
-            true_ref = true
-            starts = np.flatnonzero(np.r_[True, np.diff(windows.index.session) != 0])
-            bins = np.digitize(elbow_speed_mps(true, starts), SPEED_EDGES_MPS[1:-1])
-            out["sessions"] = keys
-            out["windows_per_bin"] = np.bincount(bins, minlength=len(SPEED_EDGES_MPS) - 1).tolist()
-        elif true.shape != true_ref.shape or not np.allclose(true, true_ref):
-            raise SystemExit(f"{spec}: not the same windows as {args.checkpoint[0]}")
-        err = {
-            j: np.linalg.norm(pred[:, s] - true[:, s], axis=1) * 1000.0
-            for j, s in (("elbow", slice(0, 3)), ("wrist", slice(3, 6)))
-        }
-        out["models"][spec] = {
-            f"{j}_rmse_mm": [
+    out: dict = {
+        "data": str(args.data),
+        "split": args.split,
+        "edges_mps": edges,
+        "sessions": keys,
+        "windows_per_bin": np.bincount(bins, minlength=n_bins).tolist(),
+        "models": {},
+    }
+    for spec, pred in zip(args.checkpoint, preds, strict=True):
+        errors_mm = joint_errors_m(pred, true) * 1000.0
+        row: dict = {}
+        for j, joint in enumerate(("elbow", "wrist")):
+            e = errors_mm[:, j]
+            row[f"{joint}_rmse_mm"] = [
                 round(float(np.sqrt(np.mean(e[bins == b] ** 2))), 1) if np.any(bins == b) else None
-                for b in range(len(SPEED_EDGES_MPS) - 1)
+                for b in range(n_bins)
             ]
-            for j, e in err.items()
-        } | {f"{j}_rmse_all_mm": round(float(np.sqrt(np.mean(e**2))), 1) for j, e in err.items()}
+            row[f"{joint}_rmse_all_mm"] = round(float(np.sqrt(np.mean(e**2))), 1)
+        out["models"][spec] = row
     print(json.dumps(out, indent=1))
 
 

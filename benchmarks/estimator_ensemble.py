@@ -19,9 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.errors import DatasetError
-from twin.estimation.checkpoint import load_checkpoint
-from twin.estimation.evaluate import pose_metrics, predict_windows, session_windows
+from twin.estimation.evaluate import pose_metrics, predict_checkpoints
 
 
 def _rmse_mm(pred_m: np.ndarray, true_m: np.ndarray) -> dict[str, float]:
@@ -35,21 +33,13 @@ def ensemble_rmse(checkpoints: list[str], data_dir: Path, split: str) -> dict[st
     Raises:
         DatasetError: the members do not read the same windows (their true poses differ).
     """
-    preds, true = [], None
-    out: dict[str, object] = {"members": {}}
-    for name in checkpoints:
-        ckpt = load_checkpoint(name)
-        _, keys, windows = session_windows(ckpt, data_dir, split)
-        pred, true_k, _ = predict_windows(ckpt, windows)
-        if true is None:
-            true, out["sessions"], out["n_windows"] = true_k, keys, len(windows)
-        elif true_k.shape != true.shape or not np.allclose(true_k, true, atol=1e-9):
-            raise DatasetError(f"{data_dir}: {name} reads other windows than {checkpoints[0]}")
-        preds.append(pred)
-        out["members"][name] = _rmse_mm(pred, true_k)  # type: ignore[index]
-    assert true is not None
-    out["ensemble"] = _rmse_mm(np.mean(preds, axis=0), true)
-    return out
+    keys, windows, true, preds = predict_checkpoints(checkpoints, data_dir, split)
+    return {
+        "members": {name: _rmse_mm(p, true) for name, p in zip(checkpoints, preds, strict=True)},
+        "sessions": keys,
+        "n_windows": len(windows),
+        "ensemble": _rmse_mm(np.mean(preds, axis=0), true),
+    }
 
 
 def main() -> None:

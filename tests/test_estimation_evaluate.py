@@ -8,8 +8,13 @@ from twin.data.build import write_dataset
 from twin.data.normalise import Normaliser
 from twin.data.session import SessionArrays
 from twin.errors import DatasetError
-from twin.estimation.checkpoint import Checkpoint, save_checkpoint
-from twin.estimation.evaluate import evaluate_checkpoint, pose_metrics
+from twin.estimation.checkpoint import Checkpoint, load_checkpoint, save_checkpoint
+from twin.estimation.evaluate import (
+    evaluate_checkpoint,
+    pose_metrics,
+    predict_checkpoints,
+    predict_windows,
+)
 from twin.estimation.registry import build_model
 
 torch.set_num_threads(1)
@@ -104,3 +109,39 @@ def test_forked_workers_give_the_same_predictions():
     assert len(one[0]) == len(windows) == 2 * (700 - 127)
     np.testing.assert_array_equal(one[0], two[0])
     np.testing.assert_array_equal(one[1], two[1])
+
+
+def test_checkpoints_compared_on_the_same_windows(tmp_path):
+    rng = np.random.default_rng(1)
+    sessions = [
+        SessionArrays(
+            np.arange(300) / 100.0,
+            rng.integers(300, 700, (300, 32)),
+            rng.normal(size=(300, 3)) * 0.05,
+            rng.normal(size=(300, 3)) * 0.1,
+            {"user": "u0", "session_index": i},
+        )
+        for i in range(3)
+    ]
+    write_dataset(tmp_path / "d", sessions, 0, "test")
+    n = Normaliser.fit(sessions[:1])
+    split = {"train": ["u0/0"], "val": ["u0/1"], "test": ["u0/2"]}
+    for name in ("transformer", "dlinear"):
+        torch.manual_seed(0)
+        m = build_model(name, 32, 128).eval()
+        save_checkpoint(tmp_path / name, Checkpoint(m, name, 32, 128, n, record={"split": split}))
+    specs = [str(tmp_path / "transformer"), str(tmp_path / "dlinear")]
+    keys, windows, true, preds = predict_checkpoints(specs, tmp_path / "d", "test")
+    assert keys == ["u0/2"] and len(windows) == len(true) == 300 - 127 and len(preds) == 2
+    for spec, pred in zip(specs, preds, strict=True):
+        alone, alone_true, _ = predict_windows(load_checkpoint(spec), windows)
+        np.testing.assert_array_equal(pred, alone)
+        np.testing.assert_array_equal(true, alone_true)
+    # Another split reads other windows: refused, naming the checkpoint.
+    other = {"train": ["u0/0"], "val": ["u0/2"], "test": ["u0/1"]}
+    m = build_model("dlinear", 32, 128).eval()
+    save_checkpoint(
+        tmp_path / "other", Checkpoint(m, "dlinear", 32, 128, n, record={"split": other})
+    )
+    with pytest.raises(DatasetError, match=r"other.*reads other windows"):
+        predict_checkpoints([specs[0], str(tmp_path / "other")], tmp_path / "d", "test")

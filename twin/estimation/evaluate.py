@@ -196,6 +196,43 @@ def session_windows(
     return manifest, keys, windows
 
 
+def predict_checkpoints(
+    checkpoints: list[str], data_dir: Path, split: str
+) -> tuple[list[str], WindowSet, np.ndarray, list[np.ndarray]]:
+    """Several checkpoints' estimates on the same stride-1 windows, for comparing them.
+
+    Args:
+        checkpoints: checkpoint names or folders (the first one's ``split`` picks the
+            sessions).
+        data_dir: dataset folder.
+        split: as in :func:`evaluate_checkpoint`.
+
+    Returns:
+        The session keys, the first checkpoint's windows, the true poses (W, 6) and each
+        checkpoint's predicted poses (W, 6), in metres.
+
+    Raises:
+        DatasetError: a checkpoint reads other windows than the first (another split or
+            window length).
+    """
+    keys: list[str] = []
+    first: WindowSet | None = None
+    true = np.zeros((0, 6))
+    preds = []
+    for spec in checkpoints:
+        ckpt = load_checkpoint(spec)
+        _, spec_keys, windows = session_windows(ckpt, data_dir, split)
+        pred, spec_true, _ = predict_windows(ckpt, windows)
+        if first is None:
+            keys, first, true = spec_keys, windows, spec_true
+        elif spec_true.shape != true.shape or not np.allclose(spec_true, true, atol=1e-9):
+            raise DatasetError(f"{data_dir}: {spec} reads other windows than {checkpoints[0]}")
+        preds.append(pred)
+    if first is None:
+        raise ValueError("no checkpoint to predict with")
+    return keys, first, true, preds
+
+
 def evaluate_checkpoint(
     checkpoint: str | Path, data_dir: Path, split: str = "test", threads: int = 1
 ) -> dict[str, Any]:

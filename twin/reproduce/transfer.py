@@ -213,6 +213,13 @@ def fold_test_indices(n_sessions: int, folds: int) -> list[int]:
     return [n_sessions - 1 - f for f in range(folds)]
 
 
+def _hold_out(
+    sessions: list[SessionArrays], test: int
+) -> tuple[list[SessionArrays], list[SessionArrays]]:
+    """(the sessions that fine-tune, [session ``test``])."""
+    return [x for k, x in enumerate(sessions) if k != test], [sessions[test]]
+
+
 def _fold(
     ref_ckpt: Checkpoint,
     sessions: list[SessionArrays],
@@ -227,11 +234,9 @@ def _fold(
         The fold's summary (sessions, elbow and wrist RMSE zero-shot and fine-tuned), the
         zero-shot and fine-tuned metrics, and the fine-tuning loss per epoch.
     """
-    held_out = [sessions[test]]
+    tune_on, held_out = _hold_out(sessions, test)
     zs = _metrics(ref_ckpt, held_out)
-    tuned, losses = fine_tune(
-        ref_ckpt, [x for k, x in enumerate(sessions) if k != test], epochs, seed
-    )
+    tuned, losses = fine_tune(ref_ckpt, tune_on, epochs, seed)
     ft = _metrics(tuned, held_out)
     summary: dict = {
         "test_sessions": [keys[test]],
@@ -261,15 +266,15 @@ def run(ctx: Context) -> Report:
         sessions = [load_session(data_dir, e) for e in entries]
         t0 = time.perf_counter()
         keys = [e.key for e in entries]
+        tests = fold_test_indices(len(sessions), s.transfer_folds)
         runs = [
-            _fold(ref_ckpt, sessions, keys, test, s.ft_epochs, ctx.seed + 1 + i)
-            for test in fold_test_indices(len(sessions), s.transfer_folds)
+            _fold(ref_ckpt, sessions, keys, test, s.ft_epochs, ctx.seed + 1 + i) for test in tests
         ]
         folds = [summary for summary, *_ in runs]
         # Fold 0 is the paper's split (the last session tests): the table's main columns.
         _, zs, ft, losses = runs[0]
         row = _row(user, describe_user(user), zs, ft, losses)
-        ft_sessions, test_sessions = sessions[:-1], sessions[-1:]
+        ft_sessions, test_sessions = _hold_out(sessions, tests[0])
         extra, extra_losses = fine_tune(
             ref_ckpt, ft_sessions, extra_epochs(s.ft_epochs), ctx.seed + 1 + i, lr=FT_LR_EXTRA
         )
