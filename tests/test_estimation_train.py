@@ -6,6 +6,7 @@ fixed random linear map of the window's mean counts.
 """
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +17,14 @@ from twin.data.normalise import Normaliser
 from twin.data.session import SessionArrays
 from twin.errors import DatasetError
 from twin.estimation.checkpoint import load_checkpoint
-from twin.estimation.train import TrainConfig, load_train_config, prepare_data, train_model
+from twin.estimation.train import (
+    TrainConfig,
+    _donning_augment,
+    load_train_config,
+    plateau_schedule,
+    prepare_data,
+    train_model,
+)
 
 torch.set_num_threads(1)
 # A short window keeps these tests fast; the paper's H=128 is tested for shapes elsewhere.
@@ -101,6 +109,70 @@ def test_jittered_windows_are_seeded_and_change_what_training_sees(dataset, tmp_
     a, b, p = ((tmp_path / x / "model.safetensors").read_bytes() for x in "abp")
     assert a == b  # the shifts come from the seeded stream
     assert a != p
+
+
+def test_donning_augmentation_is_seeded_and_changes_what_training_sees(dataset, tmp_path):
+    aug = TrainConfig(epochs=2, window=H, train_stride=16, train_offset_sd=0.3, train_gain_sd=0.1)
+    plain = TrainConfig(epochs=2, window=H, train_stride=16)
+    for name, c in (("a", aug), ("b", aug), ("p", plain)):
+        train_model("dlinear", dataset, tmp_path / name, 7, c, progress=False)
+    a, b, p = ((tmp_path / x / "model.safetensors").read_bytes() for x in "abp")
+    assert a == b
+    assert a != p
+
+
+def test_donning_augmentation_is_one_gain_and_offset_per_window_and_channel():
+    x = np.random.default_rng(0).normal(size=(4, 16, 32)).astype(np.float32)
+    cfg = TrainConfig(train_offset_sd=0.5, train_gain_sd=0.2)
+    y = _donning_augment(np.random.default_rng(1), x, cfg)
+    assert y.dtype == np.float32 and y.shape == x.shape
+    # y = g x + o with (g, o) constant along time: a straight line per (window, channel).
+    for w in range(4):
+        for c in range(32):
+            g, o = np.polyfit(x[w, :, c], y[w, :, c], 1)
+            np.testing.assert_allclose(g * x[w, :, c] + o, y[w, :, c], atol=1e-5)
+    assert not np.allclose(y, x)
+
+
+def test_negative_augmentation_sd_is_refused(tmp_path):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({"train_offset_sd": -0.1}))
+    with pytest.raises(DatasetError, match="train_offset_sd"):
+        load_train_config(path)
+
+
+def test_the_plateau_schedule_cuts_the_rate_after_patience_epochs_without_a_fall():
+    opt = torch.optim.AdamW([torch.nn.Parameter(torch.zeros(1))], lr=1e-3)
+    assert plateau_schedule(opt, TrainConfig()) is None  # off by default
+    sched = plateau_schedule(opt, TrainConfig(lr_plateau_patience=2, lr_plateau_factor=0.5))
+    lrs = []
+    for val_loss in (1.0, 0.9, 0.9, 0.9, 0.8, 0.8, 0.8):
+        sched.step(val_loss)
+        lrs.append(opt.param_groups[0]["lr"])
+    # Two epochs without a fall (0.9 twice after 0.9) cut it; an equal loss is no gain.
+    np.testing.assert_allclose(lrs, [1e-3, 1e-3, 1e-3, 5e-4, 5e-4, 5e-4, 2.5e-4])
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("lr_plateau_factor", 1.0), ("lr_plateau_factor", 0), ("lr_plateau_patience", -1),
+     ("lr_plateau_patience", 1.5)],
+)  # fmt: skip
+def test_bad_plateau_settings_are_refused(tmp_path, key, value):
+    path = tmp_path / "c.json"
+    path.write_text(json.dumps({key: value}))
+    with pytest.raises(DatasetError, match=key):
+        load_train_config(path)
+
+
+def test_every_shipped_benchmark_config_loads_and_is_documented():
+    folder = Path(__file__).resolve().parents[1] / "benchmarks" / "configs"
+    readme = (folder / "README.md").read_text()
+    configs = sorted(folder.glob("*.json"))
+    assert configs
+    for path in configs:
+        load_train_config(path)  # unknown keys or bad values raise, naming the file
+        assert f"`{path.name}`" in readme, f"{path.name} is not described in the README"
 
 
 def test_ridge_fits_the_linear_map(dataset, tmp_path):

@@ -149,10 +149,14 @@ def test_transfer_users_differ_in_body_and_have_both_errors(out):
         for joint in ("elbow", "wrist"):
             zs = np.mean([f[f"{joint}_zs_mm"] for f in folds])
             assert r[f"{joint}_zs_folds_mm"] == pytest.approx(zs)
-            ft = r[f"{joint}_ft_folds_mm"]
             gap = zs - rows[0][f"{joint}_zs_mm"]
-            expected = None if gap <= 0 else pytest.approx((zs - ft) / gap)
-            assert r[f"{joint}_recovered_folds"] == expected
+            for ft in ("", "_heads"):
+                ft_mm = r[f"{joint}_ft{ft}_folds_mm"]
+                assert ft_mm == pytest.approx(np.mean([f[f"{joint}_ft{ft}_mm"] for f in folds]))
+                expected = None if gap <= 0 else pytest.approx((zs - ft_mm) / gap)
+                assert r[f"{joint}_recovered{ft}_folds"] == expected
+        # The whole heads move more weights than the last layer: a different fit.
+        assert all(f["wrist_ft_heads_mm"] != f["wrist_ft_mm"] for f in folds)
 
 
 def test_hri_table_covers_both_scenarios(out):

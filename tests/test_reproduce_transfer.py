@@ -20,6 +20,7 @@ from twin.reproduce.transfer import (
     extra_epochs,
     fine_tune,
     fold_test_indices,
+    head_layers,
     last_fc_layers,
     recovered_share,
 )
@@ -59,6 +60,26 @@ def test_only_the_last_head_layers_change_and_the_reference_stays():
     assert tuned.model.elbow_head[6] is last_fc_layers(tuned.model)[0]
     assert losses[-1] < losses[0] and np.isfinite(losses).all()
     assert tuned.normaliser is ref.normaliser and not tuned.model.training
+
+
+@pytest.mark.parametrize(
+    ("layers", "indices"), [("last", (6,)), ("last2", (3, 6)), ("heads", (0, 3, 6))]
+)
+def test_the_named_head_layers_are_the_ones_that_move(layers, indices):
+    ref = _ckpt()
+    before = {k: v.clone() for k, v in ref.model.state_dict().items()}
+    tuned, _ = fine_tune(ref, _sessions(), epochs=2, seed=1, lr=1e-2, layers=layers)
+    moved = {k for k, v in tuned.model.state_dict().items() if not torch.equal(v, before[k])}
+    assert moved == {
+        f"{head}_head.{i}.{p}" for head in ("elbow", "wrist") for i in indices
+        for p in ("weight", "bias")
+    }  # fmt: skip
+    assert len(head_layers(tuned.model, layers)) == 2 * len(indices)
+
+
+def test_unknown_fine_tuning_layers_are_refused():
+    with pytest.raises(ValueError, match=r"'encoder'.*last"):
+        fine_tune(_ckpt(), _sessions(), epochs=1, seed=1, layers="encoder")
 
 
 def test_the_papers_learning_rate_moves_the_layers_only_a_little():

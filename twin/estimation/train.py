@@ -55,6 +55,16 @@ class TrainConfig:
             0 .. train_stride - 1 samples, so that over the epochs the model sees windows
             ending at every sample rather than the same one in ``train_stride``; an epoch
             keeps its size and cost.
+        train_offset_sd: supervised phase only: each training window's channels get a fresh
+            offset drawn from N(0, sd) in normalised units (a re-donning moves each button's
+            reading level; 0: off). The reference user's sessions spread their channel means
+            by a median 0.51 between sessions (docs/estimation.md).
+        train_gain_sd: the same for a fresh gain 1 + N(0, sd) per window and channel (a
+            re-donning also scales each button's swing: median 0.23 between sessions).
+        lr_plateau_patience: supervised phase only: after this many epochs without a
+            validation gain the learning rate is multiplied by ``lr_plateau_factor``
+            (torch's ReduceLROnPlateau); 0: a constant learning rate (the paper states none).
+        lr_plateau_factor: the factor, in (0, 1).
         val_stride: stride of validation windows (early stopping only).
         split: ``by_session`` or ``by_user``.
         n_val: validation sessions per (training) user.
@@ -77,6 +87,10 @@ class TrainConfig:
     window: int = 128
     train_stride: int = 64
     train_jitter: bool = False
+    train_offset_sd: float = 0.0
+    train_gain_sd: float = 0.0
+    lr_plateau_patience: int = 0
+    lr_plateau_factor: float = 0.5
     val_stride: int = 16
     split: str = "by_session"
     n_val: int = 1
@@ -113,6 +127,17 @@ def load_train_config(path: Path | None, overrides: dict[str, Any] | None = None
     for key in ("test_users", "channels"):
         if key in values:
             values[key] = tuple(values[key])
+    factor = values.get("lr_plateau_factor", 0.5)
+    if not (isinstance(factor, int | float) and 0.0 < factor < 1.0):
+        raise DatasetError(f"{path}: lr_plateau_factor is in (0, 1), got {factor!r}")
+    patience = values.get("lr_plateau_patience", 0)
+    if not (isinstance(patience, int) and patience >= 0):
+        raise DatasetError(f"{path}: lr_plateau_patience is an integer >= 0, got {patience!r}")
+    for key in ("train_offset_sd", "train_gain_sd"):
+        if key in values and not (
+            isinstance(values[key], int | float) and 0.0 <= values[key] < float("inf")
+        ):
+            raise DatasetError(f"{path}: {key} is a finite sd >= 0, got {values[key]!r}")
     return TrainConfig(**values)
 
 
@@ -193,6 +218,14 @@ def _epoch_batches(rng: np.random.Generator, n: int, batch_size: int) -> list[np
     return [order[i : i + batch_size] for i in range(0, n, batch_size)]
 
 
+def _donning_augment(rng: np.random.Generator, x: np.ndarray, cfg: TrainConfig) -> np.ndarray:
+    """x (B, H, C) with a per-window, per-channel gain and offset (constant over the window)."""
+    shape = (x.shape[0], 1, x.shape[2])
+    gain = 1.0 + cfg.train_gain_sd * rng.standard_normal(shape)
+    offset = cfg.train_offset_sd * rng.standard_normal(shape)
+    return (x * gain + offset).astype(np.float32)
+
+
 def _masked_inputs(
     rng: np.random.Generator, x: np.ndarray, cfg: TrainConfig
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -233,6 +266,21 @@ def _val_pose_loss(model: nn.Module, val: WindowSet) -> float:
     return total / max(len(val), 1)
 
 
+def plateau_schedule(
+    opt: torch.optim.Optimizer, cfg: TrainConfig
+) -> torch.optim.lr_scheduler.ReduceLROnPlateau | None:
+    """The learning rate times ``lr_plateau_factor`` once ``lr_plateau_patience`` epochs in
+    a row bring no fall of the validation loss (stepped with it); None when off."""
+    if not cfg.lr_plateau_patience:
+        return None
+    return torch.optim.lr_scheduler.ReduceLROnPlateau(
+        opt,
+        factor=cfg.lr_plateau_factor,
+        patience=cfg.lr_plateau_patience - 1,  # torch cuts after more than `patience`
+        threshold=0.0,  # a gain is any fall, as early stopping counts one
+    )
+
+
 def _fit_phase(
     model: nn.Module,
     data: Data,
@@ -249,6 +297,7 @@ def _fit_phase(
     ``on_epoch`` (a tuner's early stopping) gets each epoch's record and may stop the phase.
     """
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    plateau = plateau_schedule(opt, cfg) if not pretrain else None
     epochs = cfg.pretrain_epochs if pretrain else cfg.epochs
     patience = cfg.pretrain_patience if pretrain else cfg.patience
     has_val = len(data.val) > 0
@@ -264,6 +313,8 @@ def _fit_phase(
         for idx in _epoch_batches(rng, len(data.train), cfg.batch_size):
             shift = rng.integers(0, cfg.train_stride, len(idx)) if cfg.train_jitter else None
             x, y = data.train.batch(idx, shift)
+            if not pretrain and (cfg.train_offset_sd or cfg.train_gain_sd):
+                x = _donning_augment(rng, x, cfg)
             if pretrain:
                 mx, mask = _masked_inputs(rng, x, cfg)
                 loss = reconstruction_loss(model, torch.from_numpy(x), mx, mask)
@@ -289,8 +340,11 @@ def _fit_phase(
                 "train_loss": train_loss,
                 "val_loss": val_loss,
                 "seconds": time.perf_counter() - t_epoch,
+                "lr": opt.param_groups[0]["lr"],
             }
         )
+        if plateau is not None:
+            plateau.step(val_loss)
         bar.set_postfix(train=f"{train_loss:.4f}", val=f"{val_loss:.4f}")
         if val_loss < best:
             best, best_epoch, since_best = val_loss, epoch, 0

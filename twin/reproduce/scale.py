@@ -37,7 +37,9 @@ class Scale:
         session_draws: random session draws per K.
         transfer_sessions: sessions per new user (in the paper's split all but the last
             fine-tune and the last tests; ``transfer_folds`` rotates the test session).
-        transfer_samples: samples per new-user session.
+        transfer_samples: samples per new-user session (at the small scale the paper's
+            10,000: the model taken to the users is the paper-size default there, and the
+            users' data costs seconds).
         transfer_folds: how many of a user's sessions take a turn as its test session (the
             others fine-tune): the last first (the paper's single split, the table's main
             columns), then those before it; the mean over the folds is reported beside it,
@@ -131,7 +133,7 @@ SCALES: dict[str, Scale] = {
             session_counts=(1, 2, 4, 8),
             session_draws=3,
             transfer_sessions=3,
-            transfer_samples=4_000,
+            transfer_samples=10_000,
             transfer_folds=3,
             ft_epochs=1_000,
             hri_trials=4,

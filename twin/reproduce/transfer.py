@@ -11,7 +11,9 @@ paper scale. Fine-tuning, as the paper: only the last layer of each FC
 head (elbow and wrist) is retrained, lr 1e-5, on the fine-tuning sessions; the frozen
 normaliser and encoder stay the reference user's. The paper gives no epoch count; at lr 1e-5
 Adam moves a weight about 1e-5 per step, so the scale's ``ft_epochs`` is large (1,000 at the
-small and paper scales) and the encoder's features are computed once.
+small and paper scales) and the encoder's features are computed once. Beside it, every
+fold is fine-tuned a second way: every Linear of both heads (:data:`FT_HEADS`; "the last
+layers of the FC networks" read as the FC networks' layers), same lr and epochs.
 """
 
 from __future__ import annotations
@@ -45,6 +47,9 @@ FT_LR = 1e-5
 #: optimiser travel (Adam moves a weight about lr per step, so lr x steps is kept): if the
 #: paper's lr has converged, both land on the same errors.
 FT_LR_EXTRA = 1e-3
+#: The second fine-tuning of every fold: all Linear layers of both FC heads (the other
+#: reading of the paper's "last layers of the FC networks"), same lr and epochs.
+FT_HEADS = "heads"
 #: Stride of the fine-tuning windows: dense, so that the few sessions give many steps.
 FT_STRIDE = 8
 #: User table: user -> (elbow ZS, sd, elbow FT, sd, wrist ZS, sd, wrist FT, sd) in mm.
@@ -79,6 +84,30 @@ def last_fc_layers(model: nn.Module) -> list[nn.Linear]:
     return [cast(nn.Linear, model.elbow_head[-1]), cast(nn.Linear, model.wrist_head[-1])]
 
 
+#: Which Linear layers of the two FC heads fine-tuning retrains: the last of each (the
+#: paper's reading of "the last layers of the FC networks"), the last two of each, or all.
+FT_LAYERS = ("last", "last2", "heads")
+
+
+def head_layers(model: nn.Module, which: str = "last") -> list[nn.Linear]:
+    """The Linear layers of the elbow and wrist heads that ``which`` (:data:`FT_LAYERS`)
+    names, elbow head first.
+
+    Raises:
+        TypeError: not the paper's Transformer.
+        ValueError: an unknown ``which``.
+    """
+    last_fc_layers(model)
+    if which not in FT_LAYERS:
+        raise ValueError(f"unknown fine-tuning layers {which!r}; choose one of {FT_LAYERS}")
+    keep = {"last": 1, "last2": 2, "heads": None}[which]
+    out: list[nn.Linear] = []
+    for head in (model.elbow_head, model.wrist_head):
+        linears = [m for m in cast(nn.Sequential, head) if isinstance(m, nn.Linear)]
+        out += linears[-keep:] if keep else linears
+    return out
+
+
 def fine_tune(
     ckpt: Checkpoint,
     sessions: list[SessionArrays],
@@ -88,8 +117,9 @@ def fine_tune(
     batch_size: int = 32,
     stride: int = FT_STRIDE,
     progress: bool = False,
+    layers: str = "last",
 ) -> tuple[Checkpoint, list[float]]:
-    """A copy of ``ckpt`` with only its last FC layers retrained on ``sessions``.
+    """A copy of ``ckpt`` with only the ``layers`` of its FC heads retrained on ``sessions``.
 
     Args:
         ckpt: the reference model (left unchanged).
@@ -100,14 +130,16 @@ def fine_tune(
         batch_size: windows per step (the paper's 32).
         stride: stride of the fine-tuning windows.
         progress: an epoch progress bar.
+        layers: which head layers to retrain (:data:`FT_LAYERS`; the paper's ``last``).
 
     Returns:
         The fine-tuned checkpoint (same normaliser) and the training loss per epoch.
 
     Raises:
         TypeError: ``ckpt`` is not the paper's Transformer.
+        ValueError: unknown ``layers``.
     """
-    last_fc_layers(ckpt.model)  # the paper's Transformer, or a clear error
+    head_layers(ckpt.model, layers)  # the paper's Transformer and known layers, or a clear error
     set_determinism(seed, 1)
     cfg = cast(transformer.Config, ckpt.model.cfg)
     model = transformer.Model(ckpt.n_channels, ckpt.window, cfg)
@@ -116,7 +148,7 @@ def fine_tune(
     model.eval()  # the frozen part runs as at inference (no dropout)
     for p in model.parameters():
         p.requires_grad_(False)
-    tuned = last_fc_layers(model)
+    tuned = head_layers(model, layers)
     params = [p for layer in tuned for p in layer.parameters()]
     for p in params:
         p.requires_grad_(True)
@@ -231,13 +263,15 @@ def _fold(
     """Session ``test`` held out, the others fine-tune.
 
     Returns:
-        The fold's summary (sessions, elbow and wrist RMSE zero-shot and fine-tuned), the
-        zero-shot and fine-tuned metrics, and the fine-tuning loss per epoch.
+        The fold's summary (sessions, elbow and wrist RMSE zero-shot, fine-tuned as the paper
+        and with the whole heads, :data:`FT_HEADS`), the zero-shot and (paper) fine-tuned
+        metrics, and the (paper) fine-tuning loss per epoch.
     """
     tune_on, held_out = _hold_out(sessions, test)
     zs = _metrics(ref_ckpt, held_out)
     tuned, losses = fine_tune(ref_ckpt, tune_on, epochs, seed)
     ft = _metrics(tuned, held_out)
+    heads = _metrics(fine_tune(ref_ckpt, tune_on, epochs, seed, layers=FT_HEADS)[0], held_out)
     summary: dict = {
         "test_sessions": [keys[test]],
         "ft_sessions": [key for k, key in enumerate(keys) if k != test],
@@ -245,6 +279,7 @@ def _fold(
     for joint in ("elbow", "wrist"):
         summary[f"{joint}_zs_mm"] = zs[f"{joint}_rmse_mm"]
         summary[f"{joint}_ft_mm"] = ft[f"{joint}_rmse_mm"]
+        summary[f"{joint}_ft_heads_mm"] = heads[f"{joint}_rmse_mm"]
     return summary, zs, ft, losses
 
 
@@ -290,6 +325,12 @@ def run(ctx: Context) -> Report:
             row[f"{joint}_recovered_folds"] = recovered_share(
                 row[f"{joint}_zs_folds_mm"], row[f"{joint}_ft_folds_mm"], ref_mm
             )
+            row[f"{joint}_ft_heads_folds_mm"] = float(
+                np.mean([f[f"{joint}_ft_heads_mm"] for f in folds])
+            )
+            row[f"{joint}_recovered_heads_folds"] = recovered_share(
+                row[f"{joint}_zs_folds_mm"], row[f"{joint}_ft_heads_folds_mm"], ref_mm
+            )
         row.update(
             elbow_ft_lr1e3_mm=fx["elbow_rmse_mm"],
             elbow_ft_lr1e3_sd_mm=fx["elbow_std_mm"],
@@ -315,6 +356,7 @@ def run(ctx: Context) -> Report:
                 "extra_epochs": extra_epochs(s.ft_epochs),
                 "stride": FT_STRIDE,
                 "layers": "last Linear of the elbow and wrist heads",
+                "second_layers": "every Linear of the elbow and wrist heads (every fold)",
                 "epochs": s.ft_epochs,
                 "batch_size": 32,
                 "sessions": s.transfer_sessions - 1,
@@ -381,9 +423,10 @@ def markdown(rows: list[dict], reference: str) -> str:
     lines = [
         "| user | CC (cm) | SW (cm) | UAC (cm) | arm scale | elbow ZS | elbow FT | wrist ZS | "
         "wrist FT | gap recovered: elbow / wrist | every session testing once: ZS -> FT, "
-        "recovered (elbow; wrist) | paper elbow ZS / FT | paper wrist ZS / FT | "
-        "FT at lr 1e-3: elbow / wrist |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "recovered (elbow; wrist) | the same, the whole FC heads fine-tuned | "
+        "paper elbow ZS / FT | paper wrist ZS / FT | FT at lr 1e-3: elbow / wrist |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
+        "| --- |",
     ]
     for r in rows:
         p = r["paper"]
@@ -393,7 +436,7 @@ def markdown(rows: list[dict], reference: str) -> str:
             f"{plus_minus(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
             f"{plus_minus(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
             f"{plus_minus(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
-            f"{_shares(r)} | {_folds(r)} | "
+            f"{_shares(r)} | {_folds(r)} | {_folds(r, '_heads')} | "
             f"{plus_minus(p['elbow_zs_mm'], p['elbow_zs_sd_mm'])} / "
             f"{plus_minus(p['elbow_ft_mm'], p['elbow_ft_sd_mm'])} | "
             f"{plus_minus(p['wrist_zs_mm'], p['wrist_zs_sd_mm'])} / "
@@ -408,11 +451,13 @@ def markdown(rows: list[dict], reference: str) -> str:
         "(ZS - FT) / (ZS - the train row's error), the share of the user's zero-shot gap that "
         'fine-tuning removes. "Every session testing once": the mean RMSE over folds in '
         "which each of the user's sessions in turn is the test session and the others "
-        "fine-tune (the first fold is the main columns' split). The last column fine-tunes "
-        "the same layers at lr 1e-3 for the same optimiser travel (lr x steps): where it "
-        "matches FT, the paper's lr has converged. The train row is the reference user's "
-        "own test sessions. The paper's table header says mm, but its CC/SW/UAC values are "
-        "centimetres.",
+        "fine-tune (the first fold is the main columns' split); the next column fine-tunes "
+        "every Linear of both FC heads instead of the last (the paper's 'last layers of "
+        "the FC networks' read the other way), same lr and epochs. The last column "
+        "fine-tunes the last layers at lr 1e-3 for the same optimiser travel (lr x "
+        "steps): where it matches FT, the paper's lr has converged. The train row is the "
+        "reference user's own test sessions. The paper's table header says mm, but its "
+        "CC/SW/UAC values are centimetres.",
         "",
         "Model: "
         + (
@@ -425,15 +470,16 @@ def markdown(rows: list[dict], reference: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _folds(r: dict) -> str:
-    """The fold means and their recovered shares ("-" for the reference user)."""
+def _folds(r: dict, ft: str = "") -> str:
+    """The fold means and their recovered shares ("-" for the reference user); ``ft``
+    ``_heads`` for the whole-heads fine-tuning."""
     if r["wrist_ft_mm"] is None:
         return "-"
     cells = []
     for joint in ("elbow", "wrist"):
-        share = r[f"{joint}_recovered_folds"]
+        share = r[f"{joint}_recovered{ft}_folds"]
         cells.append(
-            f"{r[f'{joint}_zs_folds_mm']:.0f} -> {r[f'{joint}_ft_folds_mm']:.0f}, "
+            f"{r[f'{joint}_zs_folds_mm']:.0f} -> {r[f'{joint}_ft{ft}_folds_mm']:.0f}, "
             + ("no gap" if share is None else f"{100 * share:.0f} %")
         )
     return f"{'; '.join(cells)} ({len(r['folds'])} folds)"
