@@ -36,10 +36,10 @@ def test_metrics_on_known_errors():
     assert m["n_windows"] == 4
 
 
-@pytest.mark.parametrize("name", ["transformer", "dlinear"])
-def test_evaluate_checkpoint(name, tmp_path):
-    rng = np.random.default_rng(0)
-    sessions = [
+def _random_sessions(seed: int) -> list[SessionArrays]:
+    """Three 300-sample sessions of one user with random counts and poses."""
+    rng = np.random.default_rng(seed)
+    return [
         SessionArrays(
             np.arange(300) / 100.0,
             rng.integers(300, 700, (300, 32)),
@@ -49,6 +49,11 @@ def test_evaluate_checkpoint(name, tmp_path):
         )
         for i in range(3)
     ]
+
+
+@pytest.mark.parametrize("name", ["transformer", "dlinear"])
+def test_evaluate_checkpoint(name, tmp_path):
+    sessions = _random_sessions(0)
     write_dataset(tmp_path / "d", sessions, 0, "test")
     n = Normaliser.fit(sessions[:1])
     torch.manual_seed(0)
@@ -112,17 +117,7 @@ def test_forked_workers_give_the_same_predictions():
 
 
 def test_checkpoints_compared_on_the_same_windows(tmp_path):
-    rng = np.random.default_rng(1)
-    sessions = [
-        SessionArrays(
-            np.arange(300) / 100.0,
-            rng.integers(300, 700, (300, 32)),
-            rng.normal(size=(300, 3)) * 0.05,
-            rng.normal(size=(300, 3)) * 0.1,
-            {"user": "u0", "session_index": i},
-        )
-        for i in range(3)
-    ]
+    sessions = _random_sessions(1)
     write_dataset(tmp_path / "d", sessions, 0, "test")
     n = Normaliser.fit(sessions[:1])
     split = {"train": ["u0/0"], "val": ["u0/1"], "test": ["u0/2"]}

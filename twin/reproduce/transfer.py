@@ -73,20 +73,10 @@ def recovered_share(zero_shot_mm: float, fine_tuned_mm: float, reference_mm: flo
     return float((zero_shot_mm - fine_tuned_mm) / gap) if gap > 0 else None
 
 
-def last_fc_layers(model: nn.Module) -> list[nn.Linear]:
-    """The last Linear of each FC head (the layers the paper fine-tunes).
-
-    Raises:
-        TypeError: not the paper's Transformer (its heads are what is fine-tuned).
-    """
-    if not isinstance(model, transformer.Model):
-        raise TypeError(f"fine-tuning is defined for the Transformer, got {type(model).__name__}")
-    return [cast(nn.Linear, model.elbow_head[-1]), cast(nn.Linear, model.wrist_head[-1])]
-
-
-#: Which Linear layers of the two FC heads fine-tuning retrains: the last of each (the
-#: paper's reading of "the last layers of the FC networks"), the last two of each, or all.
-FT_LAYERS = ("last", "last2", "heads")
+#: Which Linear layers of the two FC heads fine-tuning retrains -> how many of each head's
+#: last ones (None: all): the last of each (the paper's reading of "the last layers of the
+#: FC networks"), the last two of each, or all.
+FT_LAYERS: dict[str, int | None] = {"last": 1, "last2": 2, "heads": None}
 
 
 def head_layers(model: nn.Module, which: str = "last") -> list[nn.Linear]:
@@ -94,18 +84,28 @@ def head_layers(model: nn.Module, which: str = "last") -> list[nn.Linear]:
     names, elbow head first.
 
     Raises:
-        TypeError: not the paper's Transformer.
+        TypeError: not the paper's Transformer (its heads are what is fine-tuned).
         ValueError: an unknown ``which``.
     """
-    last_fc_layers(model)
+    if not isinstance(model, transformer.Model):
+        raise TypeError(f"fine-tuning is defined for the Transformer, got {type(model).__name__}")
     if which not in FT_LAYERS:
-        raise ValueError(f"unknown fine-tuning layers {which!r}; choose one of {FT_LAYERS}")
-    keep = {"last": 1, "last2": 2, "heads": None}[which]
+        raise ValueError(f"unknown fine-tuning layers {which!r}; choose one of {tuple(FT_LAYERS)}")
+    keep = FT_LAYERS[which]
     out: list[nn.Linear] = []
     for head in (model.elbow_head, model.wrist_head):
         linears = [m for m in cast(nn.Sequential, head) if isinstance(m, nn.Linear)]
         out += linears[-keep:] if keep else linears
     return out
+
+
+def last_fc_layers(model: nn.Module) -> list[nn.Linear]:
+    """The last Linear of each FC head (the layers the paper fine-tunes).
+
+    Raises:
+        TypeError: not the paper's Transformer.
+    """
+    return head_layers(model, "last")
 
 
 def fine_tune(
