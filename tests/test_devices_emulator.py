@@ -1,12 +1,20 @@
 """The emulated device over a real pty, read by pyserial: order, loss, faults, pacing."""
 
 import json
+import os
+import threading
 import time
 
 import numpy as np
 import pytest
 
-from twin.devices.emulator import ArrayCounts, DeviceEmulator, EmulatorProcess, run_in_thread
+from twin.devices.emulator import (
+    ArrayCounts,
+    DeviceEmulator,
+    EmulatorProcess,
+    _Pty,
+    run_in_thread,
+)
 from twin.devices.serial_source import SerialSource
 from twin.devices.synthetic import TestPatternGenerator
 from twin.errors import DeviceError
@@ -90,6 +98,9 @@ def test_faults_are_all_counted_and_every_valid_frame_is_delivered(tmp_path):
     ] == len(corrupted)
     assert st["disconnects"] == 1 and st["reconnects"] == 1
     assert st["stalls"] >= 1  # the 200 ms stall (a loaded host may see more gaps)
+    # The emulator closed its ptys only once the host had read every byte.
+    assert [d["bytes_unread_at_close"] for d in sent["disconnects"]] == [0]
+    assert sent["bytes_unread_at_end"] == 0
 
 
 @pytest.mark.timing
@@ -220,3 +231,31 @@ def test_a_failing_block_shows_what_the_emulator_said(capfd):
         raise RuntimeError("the host gave up")
     err = capfd.readouterr().err
     assert "emulator stderr:" in err and "emulated FMG device on" in err
+
+
+@pytest.mark.timing
+def test_drain_waits_for_a_slow_host_and_gives_up_on_a_stopped_one():
+    """A host reading 2 kB in 64-byte sips 50 ms apart (1.6 s in all, longer than the 1 s
+    the drain waits without progress) gets every byte; a host that reads nothing leaves
+    the bytes counted after 0.2 s without progress."""
+    pty = _Pty()
+    host = os.open(pty.path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        os.write(pty.master, b"x" * 2048)
+        got = bytearray()
+
+        def sip() -> None:
+            while len(got) < 2048:
+                time.sleep(0.05)
+                got.extend(os.read(host, 64))
+
+        reader = threading.Thread(target=sip, daemon=True)
+        reader.start()
+        assert pty.drain(stuck_s=1.0) == 0
+        reader.join(5.0)
+        assert len(got) == 2048
+        os.write(pty.master, b"y" * 100)
+        assert pty.drain(stuck_s=0.2) == 100
+    finally:
+        os.close(host)
+        pty.close()

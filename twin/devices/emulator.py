@@ -41,7 +41,9 @@ from twin.frames import ADC_MAX_COUNT, N_CHANNELS, SAMPLE_RATE_HZ
 
 HOST_OPEN_TIMEOUT_S = 60.0
 WRITE_STUCK_S = 5.0  # a host that reads nothing for this long has gone: stop
-DRAIN_TIMEOUT_S = 1.0
+#: Draining gives up on a host that has read nothing for this long. Progress, not a total
+#: time, so that a host on a loaded machine, slow but reading, still gets every byte.
+DRAIN_STUCK_S = 1.0
 DRAIN_QUIET_S = 0.020
 _TIOCPKT_FLUSHREAD = 0x01
 
@@ -106,21 +108,28 @@ class _Pty:
         buf = fcntl.ioctl(self.slave, termios.FIONREAD, b"\0\0\0\0")
         return struct.unpack("i", buf)[0]
 
-    def drain(self, timeout_s: float = DRAIN_TIMEOUT_S) -> None:
-        """Wait until the host has read everything written (or ``timeout_s`` passes).
+    def drain(self, stuck_s: float = DRAIN_STUCK_S) -> int:
+        """Wait until the host has read everything written, or has read nothing for
+        ``stuck_s``; returns the bytes left unread.
 
         The slave's queue must stay empty for DRAIN_QUIET_S: bytes written to the master
         pass through the tty layer's flip buffer before they are counted as readable.
         """
-        end = time.monotonic() + timeout_s
         quiet_since: float | None = None
-        while (now := time.monotonic()) < end:
-            if self.unread_bytes():
+        last_unread, moved_at = -1, time.monotonic()
+        while True:
+            now = time.monotonic()
+            unread = self.unread_bytes()
+            if unread != last_unread:  # the host read (or the flip buffer moved): progress
+                last_unread, moved_at = unread, now
+            if unread:
                 quiet_since = None
+                if now - moved_at >= stuck_s:
+                    return unread
             elif quiet_since is None:
                 quiet_since = now
             elif now - quiet_since >= DRAIN_QUIET_S:
-                return
+                return 0
             time.sleep(0.001)
 
     def close(self) -> None:
@@ -210,6 +219,7 @@ class DeviceEmulator:
             "ptys": [],
             "link": str(self.link),
             "max_lateness_ms": 0.0,
+            "bytes_unread_at_end": 0,
             "started_monotonic_s": None,
             "ended_monotonic_s": None,
             "stopped_early": False,
@@ -402,9 +412,7 @@ class DeviceEmulator:
         """Unplug: drain, close the pty, remove the link; replug after ``fault.duration_s``."""
         pty = self._pty
         assert pty is not None
-        if pty.host_opened:
-            pty.drain()
-        unread = pty.unread_bytes()
+        unread = pty.drain() if pty.host_opened else pty.unread_bytes()
         start = time.monotonic()
         self._remove_own_link(pty.path)
         pty.close()
@@ -454,7 +462,7 @@ class DeviceEmulator:
     def _finish(self, stopped: bool) -> dict:
         pty = self._pty
         if pty is not None and pty.host_opened:
-            pty.drain()
+            self._stats["bytes_unread_at_end"] = pty.drain()
         self._stats["ended_monotonic_s"] = time.monotonic()
         self._stats["stopped_early"] = stopped
         self._stats["seqs_corrupted"].sort()
