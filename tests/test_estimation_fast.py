@@ -105,6 +105,8 @@ def test_rejects_other_models():
 def test_norms_read_outs_and_embeddings_match_the_eager_model(norm, readout, embed_kernel):
     torch.manual_seed(3)
     params = {"norm": norm, "readout": readout, "embed_kernel": embed_kernel}
+    # The heads' dropout at their input shifts their layers' indices; in eval it is gone.
+    params["head_dropout_at"] = "input" if embed_kernel > 1 else "hidden"
     m = build_model("transformer", 32, 128, params)
     with torch.no_grad():
         m.train()

@@ -105,3 +105,23 @@ def test_tst_convolutional_embedding_sees_only_its_kernel():
 def test_tst_refuses_an_even_or_empty_embedding_kernel(kernel):
     with pytest.raises(ValueError, match="embed_kernel must be an odd number"):
         build_model("transformer", 32, 128, {"embed_kernel": kernel})
+
+
+def test_tst_head_dropout_sits_where_the_config_says():
+    hidden = build_model("transformer", 32, 128, {"readout": "mean"})
+    kinds = [type(m).__name__ for m in hidden.elbow_head]
+    assert kinds == ["Linear", "ReLU", "Dropout", "Linear", "ReLU", "Dropout", "Linear"]
+    on_input = build_model("transformer", 32, 128, {"readout": "mean", "head_dropout_at": "input"})
+    kinds = [type(m).__name__ for m in on_input.wrist_head]
+    assert kinds == ["Dropout", "Linear", "ReLU", "Linear", "ReLU", "Linear"]
+    assert on_input.wrist_head[0].p == 0.2
+    # In training the input dropout zeroes whole input features of the head.
+    torch.manual_seed(0)
+    on_input.train()
+    first = on_input.wrist_head[0](torch.ones(4, 32))
+    assert (first == 0).any() and torch.allclose(first[first != 0], torch.tensor(1 / 0.8))
+
+
+def test_tst_refuses_an_unknown_head_dropout_place():
+    with pytest.raises(ValueError, match="unknown head dropout place 'output'"):
+        build_model("transformer", 32, 128, {"head_dropout_at": "output"})

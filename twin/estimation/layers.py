@@ -112,11 +112,33 @@ class EncoderLayer(nn.Module):
         return self.norm2(x + self.drop2(self.ffn(x)))
 
 
-def mlp_head(n_in: int, hidden: tuple[int, ...], n_out: int, dropout: float) -> nn.Sequential:
-    """Linear -> ReLU -> Dropout per hidden width, then a final Linear."""
-    layers: list[nn.Module] = []
+#: Where an MLP head drops features in training: after each hidden layer, or once, on
+#: its input (as the CNN-LSTM drops its last state before its linear layer).
+HEAD_DROPOUT_PLACES = ("hidden", "input")
+
+
+def mlp_head(
+    n_in: int, hidden: tuple[int, ...], n_out: int, dropout: float, dropout_at: str = "hidden"
+) -> nn.Sequential:
+    """Linear -> ReLU (-> Dropout) per hidden width, then a final Linear.
+
+    Args:
+        n_in: input features.
+        hidden: hidden widths.
+        n_out: outputs.
+        dropout: the dropout rate.
+        dropout_at: one of :data:`HEAD_DROPOUT_PLACES`: ``hidden`` drops after each hidden
+            layer's ReLU, ``input`` once, before the first Linear.
+    """
+    if dropout_at not in HEAD_DROPOUT_PLACES:
+        raise ValueError(
+            f"unknown head dropout place {dropout_at!r}; choose one of {HEAD_DROPOUT_PLACES}"
+        )
+    layers: list[nn.Module] = [nn.Dropout(dropout)] if dropout_at == "input" else []
     for width in hidden:
-        layers += [nn.Linear(n_in, width), nn.ReLU(), nn.Dropout(dropout)]
+        layers += [nn.Linear(n_in, width), nn.ReLU()]
+        if dropout_at == "hidden":
+            layers.append(nn.Dropout(dropout))
         n_in = width
     layers.append(nn.Linear(n_in, n_out))
     return nn.Sequential(*layers)

@@ -39,12 +39,15 @@ def read_out(h: torch.Tensor, readout: str) -> torch.Tensor:
 class Config:
     """Paper configuration (Sec. V-A) where the paper gives a value.
 
-    ``norm`` (``batch`` or ``layer``), ``readout`` (:data:`READOUTS`) and
-    ``embed_kernel`` are choices the paper does not state; their defaults are
-    mvts_transformer's (the shipped checkpoint's recipe reads out the mean: docs/results.md,
-    Table I). The paper's "embedding layer" is mvts's per-step linear projection at
-    ``embed_kernel`` 1; an odd ``embed_kernel`` k > 1 makes it a 1-D convolution over k
-    neighbouring steps (zero-padded at the window's ends), as Informer's token embedding.
+    ``norm`` (``batch`` or ``layer``), ``readout`` (:data:`READOUTS`) and ``embed_kernel``
+    are choices the paper does not state; their defaults are mvts_transformer's (the
+    shipped checkpoint's recipe reads out the mean: docs/results.md, Table I). Nor does it
+    say where its heads' dropout sits: ``head_dropout_at`` ``hidden`` drops after each
+    hidden layer (the default, as every earlier checkpoint), ``input`` once on the heads'
+    input (:func:`~twin.estimation.layers.mlp_head`). The paper's "embedding layer" is
+    mvts's per-step linear projection at ``embed_kernel`` 1; an odd ``embed_kernel``
+    k > 1 makes it a 1-D convolution over k neighbouring steps (zero-padded at the
+    window's ends), as Informer's token embedding.
     """
 
     d_model: int = 32
@@ -54,6 +57,7 @@ class Config:
     dropout: float = 0.1
     head_hidden: tuple[int, ...] = (32, 10)
     head_dropout: float = 0.2
+    head_dropout_at: str = "hidden"
     norm: str = "batch"
     readout: str = "flatten"
     embed_kernel: int = 1
@@ -90,8 +94,9 @@ class Model(nn.Module):
         if cfg.readout not in READOUTS:
             raise ValueError(f"unknown readout {cfg.readout!r}; choose one of {READOUTS}")
         flat = cfg.d_model * window if cfg.readout == "flatten" else cfg.d_model
-        self.elbow_head = mlp_head(flat, tuple(cfg.head_hidden), 3, cfg.head_dropout)
-        self.wrist_head = mlp_head(flat, tuple(cfg.head_hidden), 3, cfg.head_dropout)
+        head = (flat, tuple(cfg.head_hidden), 3, cfg.head_dropout, cfg.head_dropout_at)
+        self.elbow_head = mlp_head(*head)
+        self.wrist_head = mlp_head(*head)
         self.recon_head = nn.Linear(cfg.d_model, n_channels)
 
     def embed(self, x: torch.Tensor) -> torch.Tensor:
