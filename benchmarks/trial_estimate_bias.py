@@ -38,8 +38,11 @@ def main() -> None:
     ap.add_argument("--policy", default="pause_resume", help="a policy that reads the estimate")
     args = ap.parse_args()
 
+    if not make_policy(args.policy).uses_estimate:
+        ap.error(f"--policy {args.policy} reads no estimate")
     runner = TrialRunner()
-    to_robot = runner.ws.robot_base_pos() - runner.nominal_shoulder_m
+    shoulder = runner.nominal_shoulder_m
+    to_robot = runner.ws.robot_base_pos() - shoulder
     to_robot[2] = 0.0
     to_robot /= np.linalg.norm(to_robot)
     along: dict[str, list[np.ndarray]] = {"elbow": [], "wrist": []}
@@ -66,7 +69,6 @@ def main() -> None:
         for joint in ("elbow", "wrist"):
             e, t = est[joint][near], true[joint][near]
             along[joint].append((e - t) @ to_robot)
-            shoulder = runner.nominal_shoulder_m
             reach[joint].append(
                 np.linalg.norm(e - shoulder, axis=1) - np.linalg.norm(t - shoulder, axis=1)
             )
