@@ -234,10 +234,10 @@ def test_a_failing_block_shows_what_the_emulator_said(capfd):
 
 
 @pytest.mark.timing
-def test_drain_waits_for_a_slow_host_and_gives_up_on_a_stopped_one():
-    """A host reading 2 kB in 64-byte sips 50 ms apart (1.6 s in all, longer than the 1 s
-    the drain waits without progress) gets every byte; a host that reads nothing leaves
-    the bytes counted after 0.2 s without progress."""
+def test_drain_waits_for_a_slow_host_and_counts_what_a_stopped_one_left():
+    """A host reading 2 kB in 64-byte sips 50 ms apart (1.6 s in all, past the 1 s the
+    drain once waited in all) gets every byte; a host that reads nothing leaves the bytes
+    counted when the drain's time is up."""
     pty = _Pty()
     host = os.open(pty.path, os.O_RDWR | os.O_NOCTTY)
     try:
@@ -251,11 +251,11 @@ def test_drain_waits_for_a_slow_host_and_gives_up_on_a_stopped_one():
 
         reader = threading.Thread(target=sip, daemon=True)
         reader.start()
-        assert pty.drain(stuck_s=1.0) == 0
+        assert pty.drain() == 0
         reader.join(5.0)
         assert len(got) == 2048
         os.write(pty.master, b"y" * 100)
-        assert pty.drain(stuck_s=0.2) == 100
+        assert pty.drain(timeout_s=0.5) == 100
     finally:
         os.close(host)
         pty.close()

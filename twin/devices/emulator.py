@@ -41,10 +41,15 @@ from twin.frames import ADC_MAX_COUNT, N_CHANNELS, SAMPLE_RATE_HZ
 
 HOST_OPEN_TIMEOUT_S = 60.0
 WRITE_STUCK_S = 5.0  # a host that reads nothing for this long has gone: stop
-#: Draining gives up on a host that has read nothing for this long. Progress, not a total
-#: time, so that a host on a loaded machine, slow but reading, still gets every byte.
-DRAIN_STUCK_S = 1.0
-DRAIN_QUIET_S = 0.020
+#: Draining gives up after this long. The pty holds about 12 kB before the master's writes
+#: block (the line discipline's 4 kB and the flip buffer's rest, measured on Linux 7.3): a
+#: host still reading empties it well within this, and one that has not has gone (as
+#: ``WRITE_STUCK_S``).
+DRAIN_TIMEOUT_S = 5.0
+#: How long the slave's queue must stay empty before draining counts as done. Bytes written
+#: to the master wait in the tty layer's flip buffer, invisible to FIONREAD, until a kernel
+#: worker moves them on, and a loaded machine can delay that worker (20 ms left it little room).
+DRAIN_QUIET_S = 0.2
 _TIOCPKT_FLUSHREAD = 0x01
 
 
@@ -108,29 +113,24 @@ class _Pty:
         buf = fcntl.ioctl(self.slave, termios.FIONREAD, b"\0\0\0\0")
         return struct.unpack("i", buf)[0]
 
-    def drain(self, stuck_s: float = DRAIN_STUCK_S) -> int:
-        """Wait until the host has read everything written, or has read nothing for
-        ``stuck_s``; returns the bytes left unread.
+    def drain(self, timeout_s: float = DRAIN_TIMEOUT_S) -> int:
+        """Wait until the host has read everything written, or ``timeout_s`` has passed;
+        returns the bytes left unread.
 
         The slave's queue must stay empty for DRAIN_QUIET_S: bytes written to the master
         pass through the tty layer's flip buffer before they are counted as readable.
         """
+        end = time.monotonic() + timeout_s
         quiet_since: float | None = None
-        last_unread, moved_at = -1, time.monotonic()
-        while True:
-            now = time.monotonic()
-            unread = self.unread_bytes()
-            if unread != last_unread:  # the host read (or the flip buffer moved): progress
-                last_unread, moved_at = unread, now
-            if unread:
+        while (now := time.monotonic()) < end:
+            if self.unread_bytes():
                 quiet_since = None
-                if now - moved_at >= stuck_s:
-                    return unread
             elif quiet_since is None:
                 quiet_since = now
             elif now - quiet_since >= DRAIN_QUIET_S:
                 return 0
             time.sleep(0.001)
+        return self.unread_bytes()
 
     def close(self) -> None:
         for fd in (self.master, self.slave):
