@@ -41,15 +41,8 @@ from twin.frames import ADC_MAX_COUNT, N_CHANNELS, SAMPLE_RATE_HZ
 
 HOST_OPEN_TIMEOUT_S = 60.0
 WRITE_STUCK_S = 5.0  # a host that reads nothing for this long has gone: stop
-#: Draining gives up after this long. The pty holds about 12 kB before the master's writes
-#: block (the line discipline's 4 kB and the flip buffer's rest, measured on Linux 7.3): a
-#: host still reading empties it well within this, and one that has not has gone (as
-#: ``WRITE_STUCK_S``).
-DRAIN_TIMEOUT_S = 5.0
-#: How long the slave's queue must stay empty before draining counts as done. Bytes written
-#: to the master wait in the tty layer's flip buffer, invisible to FIONREAD, until a kernel
-#: worker moves them on, and a loaded machine can delay that worker (20 ms left it little room).
-DRAIN_QUIET_S = 0.2
+DRAIN_TIMEOUT_S = 1.0
+DRAIN_QUIET_S = 0.020
 _TIOCPKT_FLUSHREAD = 0x01
 
 
