@@ -23,10 +23,10 @@ import json
 import numpy as np
 
 from policies import make_policy
-from twin.hri.batch import trial_seed
-from twin.hri.scoring import NEAR_M
+from twin.hri.batch import BatchSpec
+from twin.hri.scoring import estimate_near_ticks
 from twin.hri.sensing import estimate_stream_for
-from twin.hri.trial import TrialConfig, TrialRunner
+from twin.hri.trial import TrialRunner
 
 
 def main() -> None:
@@ -49,10 +49,8 @@ def main() -> None:
     reach: dict[str, list[np.ndarray]] = {"elbow": [], "wrist": []}
     outcomes: collections.Counter[str] = collections.Counter()
     spurious_s = []
-    for index in range(args.trials):
-        config = TrialConfig(
-            args.scenario, index, trial_seed(args.seed, args.scenario, index), args.policy
-        )
+    batch = BatchSpec(args.scenario, args.trials, args.policy, args.seed, args.checkpoint)
+    for config in batch.configs():
         motion, description = runner.motion_for(config)
         stream = estimate_stream_for(motion, config.seed, args.checkpoint)
         result = runner.run(config, motion, stream, make_policy(args.policy), description)
@@ -61,10 +59,11 @@ def main() -> None:
         spurious_s.append(result.score.spurious_stop_s)
         est = {"elbow": np.asarray(log.est_elbow_m), "wrist": np.asarray(log.est_wrist_m)}
         true = {"elbow": np.asarray(log.true_elbow_m), "wrist": np.asarray(log.true_wrist_m)}
-        near = (
-            ~np.asarray(log.in_preroll, dtype=bool)
-            & (np.asarray(log.true_clearance_now_m) < NEAR_M)
-            & np.isfinite(est["wrist"]).all(axis=1)
+        _, near = estimate_near_ticks(
+            ~np.asarray(log.in_preroll, dtype=bool),
+            est["elbow"],
+            est["wrist"],
+            np.asarray(log.true_clearance_now_m),
         )
         for joint in ("elbow", "wrist"):
             e, t = est[joint][near], true[joint][near]

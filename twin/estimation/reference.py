@@ -62,7 +62,7 @@ class MvtsReferenceTST(nn.Module):
     def __init__(self, model: transformer.Model) -> None:
         super().__init__()
         self.d_model = model.d_model
-        self.project_inp = model.project_inp
+        self.embed = model.embed  # the model's embedding (linear or convolutional), (B, H, d)
         self.pos = model.pos
         self.layers = nn.ModuleList(_MvtsEncoderLayer(layer) for layer in model.layers)
         self.elbow_head = model.elbow_head
@@ -72,11 +72,7 @@ class MvtsReferenceTST(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """x (B, H, C) normalised counts -> (B, 6) normalised pose."""
-        if isinstance(self.project_inp, nn.Conv1d):  # the model's convolutional embedding
-            inp = self.project_inp(x.transpose(1, 2)).permute(2, 0, 1)
-        else:  # mvts's per-step projection, on (H, B, C)
-            inp = self.project_inp(x.permute(1, 0, 2))
-        inp = inp * math.sqrt(self.d_model)
+        inp = self.embed(x).permute(1, 0, 2) * math.sqrt(self.d_model)  # mvts's (H, B, d)
         inp = inp + self.pos.unsqueeze(1)
         for layer in self.layers:
             inp = layer(inp)

@@ -150,6 +150,24 @@ def score_trial(
     )
 
 
+def estimate_near_ticks(
+    live: np.ndarray,
+    est_elbow_m: np.ndarray,
+    est_wrist_m: np.ndarray,
+    true_clearance_now_m: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(ticks with an estimate, those of them with the true arm within :data:`NEAR_M`).
+
+    Args:
+        live: ticks after the pre-roll.
+        est_elbow_m, est_wrist_m: (T, 3) estimates, NaN where there was none.
+        true_clearance_now_m: true arm to the robot's body (capsules).
+    """
+    finite = np.isfinite(est_wrist_m).all(axis=1) & np.isfinite(est_elbow_m).all(axis=1)
+    has_estimate = live & finite
+    return has_estimate, has_estimate & (true_clearance_now_m < NEAR_M)
+
+
 def estimate_rmse_mm(
     live: np.ndarray,
     true_elbow_m: np.ndarray,
@@ -174,9 +192,7 @@ def estimate_rmse_mm(
         those within :data:`NEAR_M`; None where no tick qualifies (a policy without an
         estimate, an arm that never came near).
     """
-    finite = np.isfinite(est_wrist_m).all(axis=1) & np.isfinite(est_elbow_m).all(axis=1)
-    has_estimate = live & finite
-    near = has_estimate & (true_clearance_now_m < NEAR_M)
+    has_estimate, near = estimate_near_ticks(live, est_elbow_m, est_wrist_m, true_clearance_now_m)
     out: dict[str, float | None] = {}
     for suffix, mask in (("", has_estimate), ("_near", near)):
         for joint, est, true in (
