@@ -22,12 +22,20 @@ noisy figure, the plane of elevation's most of all.
 ``--band-follow F`` sets the share of the humerus's axial rotation the band follows
 (``twin.fmg.tissue.BAND_AXIAL_FOLLOW``, 0.65 shipped) for the sensitivity table.
 
+``--band-stiffness K`` and ``--strap-stiffness K`` set the holders' stiffness
+(``twin.fmg.tension.K_BAND_N_PER_M``, ``K_STRAP_N_PER_M``; 0 is a holder whose tension does
+not change with its stretch) for the sensitivity table.
+
+``--section NAME`` (repeatable: ``harness_back``, ``shoulder_strap``, ``arm_band``) probes
+from those sections' channels only (e.g. what the 4 band buttons alone carry).
+
 ``--hold NAME`` (repeatable) holds those variations of ``DONNING_SPEC`` at their centre in
 every session while the rest re-don as shipped, for the sensitivity table of
 docs/fmg-model.md (what each physical cause of donning variation costs the probe).
 
     taskset -c 0 python benchmarks/fmg_probe.py [--seed 0 | --seeds 0 1 2 3 4] [--seconds 60]
-        [--hold NAME ...] [--band-follow F]
+        [--hold NAME ...] [--band-follow F] [--band-stiffness K] [--strap-stiffness K]
+        [--section NAME ...]
 """
 
 from __future__ import annotations
@@ -39,6 +47,7 @@ import time
 
 import numpy as np
 
+import twin.fmg.tension
 import twin.fmg.tissue
 from twin import seeds
 from twin.fmg.device import SimulatedFsrDevice
@@ -122,10 +131,15 @@ def centre(v: Variation) -> float:
 
 
 def simulate(
-    device: SimulatedFsrDevice, seed: int, seconds: float, fixed: bool, hold: tuple[str, ...] = ()
+    device: SimulatedFsrDevice,
+    seed: int,
+    seconds: float,
+    fixed: bool,
+    hold: tuple[str, ...] = (),
+    channels: np.ndarray | None = None,
 ) -> list[dict]:
     """The eight sessions of `twin fmg simulate` (shipped donning, or session 0's for all;
-    the variations named in ``hold`` at their centre)."""
+    the variations named in ``hold`` at their centre; only ``channels`` kept when given)."""
     out = []
     fixed_donning = device.don(seed, 0)
     spec = {v.name: v for v in DONNING_SPEC}
@@ -146,13 +160,25 @@ def simulate(
             donning = device.don(seed, k)
         frames, _ = device.counts(motion, donning, seed)
         labels = arm_labels(motion, device.kinematics)
-        out.append({"counts": frames.counts, "q": motion.arm_q_rad, **labels})
+        counts = frames.counts if channels is None else frames.counts[:, channels]
+        out.append({"counts": counts, "q": motion.arm_q_rad, **labels})
     return out
 
 
-def run_seed(device: SimulatedFsrDevice, seed: int, seconds: float, hold: list[str]) -> dict:
-    """The probe's figures for one seed: shipped and fixed donning, or the held variations."""
+def run_seed(
+    device: SimulatedFsrDevice,
+    seed: int,
+    seconds: float,
+    hold: list[str],
+    sections: list[str] | None = None,
+) -> dict:
+    """The probe's figures for one seed: shipped and fixed donning, or the held variations;
+    from the channels of ``sections`` only when given."""
     result: dict = {"seed": seed, "seconds": seconds, "train": N_TRAIN, "test": N_TEST}
+    channels = None
+    if sections:
+        channels = np.concatenate([device.layout.indices(s) for s in sections])
+        result["sections"] = sections
     t0 = time.perf_counter()
     runs = (
         (("held:" + "+".join(hold), False),)
@@ -160,7 +186,7 @@ def run_seed(device: SimulatedFsrDevice, seed: int, seconds: float, hold: list[s
         else (("shipped_donning", False), ("fixed_donning", True))
     )
     for name, fixed in runs:
-        sessions = simulate(device, seed, seconds, fixed, tuple(hold))
+        sessions = simulate(device, seed, seconds, fixed, tuple(hold), channels)
         for s in sessions:
             for dof, col in DOFS.items():
                 s[dof] = s["q"][:, col]
@@ -206,18 +232,35 @@ def main() -> None:
     names = [v.name for v in DONNING_SPEC]
     parser.add_argument("--hold", action="append", default=[], choices=names, metavar="NAME")
     parser.add_argument("--band-follow", type=float, help="BAND_AXIAL_FOLLOW for this run")
+    parser.add_argument("--band-stiffness", type=float, help="K_BAND_N_PER_M for this run")
+    parser.add_argument("--strap-stiffness", type=float, help="K_STRAP_N_PER_M for this run")
+    parser.add_argument(
+        "--section",
+        action="append",
+        choices=("harness_back", "shoulder_strap", "arm_band"),
+        help="probe from this section's channels only (repeatable)",
+    )
     args = parser.parse_args()
     if args.band_follow is not None:
         twin.fmg.tissue.BAND_AXIAL_FOLLOW = args.band_follow
+    if args.band_stiffness is not None:
+        twin.fmg.tension.K_BAND_N_PER_M = args.band_stiffness
+    if args.strap_stiffness is not None:
+        twin.fmg.tension.K_STRAP_N_PER_M = args.strap_stiffness
     device = SimulatedFsrDevice()
     if not args.seeds:
-        print(json.dumps(run_seed(device, args.seed, args.seconds, args.hold), indent=2))
+        print(
+            json.dumps(run_seed(device, args.seed, args.seconds, args.hold, args.section), indent=2)
+        )
         return
-    per_seed = [run_seed(device, s, args.seconds, args.hold) for s in args.seeds]
+    per_seed = [run_seed(device, s, args.seconds, args.hold, args.section) for s in args.seeds]
     out = {
         "seeds": args.seeds,
         "seconds": args.seconds,
         "band_follow": twin.fmg.tissue.BAND_AXIAL_FOLLOW,
+        "band_stiffness_n_per_m": twin.fmg.tension.K_BAND_N_PER_M,
+        "strap_stiffness_n_per_m": twin.fmg.tension.K_STRAP_N_PER_M,
+        "sections": args.section,
         **spread(per_seed),
         "per_seed": per_seed,
     }

@@ -63,6 +63,9 @@ def test_pre_roll_holds_the_robot(blocking_results):
 #: trial follows the new estimate; the oracle's record came out bit-identical.
 #: Re-recorded for the mean-read-out default (docs/results.md, Table I): the oracle's
 #: summary and actions unchanged, its floats within 6e-12 (another host).
+#: Re-recorded for the device model fmg-4 and the default retrained on it: the oracle's
+#: record came out the same (actions and floats within 1e-9), pause_resume follows the new
+#: estimate (still an unnecessary stop, paused 28.1 s instead of 28.9 s).
 REFERENCE = Path(__file__).parent / "data" / "trial_reference.npz"
 
 

@@ -30,8 +30,10 @@ from twin.frames import SAMPLE_RATE_HZ, FsrFrames
 #: (dataset builds key their resumption on it). 2: issue 14 (donning spec, excursion-scaled
 #: hysteresis, recomputed length ranges, bone occlusion, compartments, girdle-driven
 #: trapezius, plane-dependent rhythm). 3: issue 14 (glenohumeral stability in the force
-#: distribution, the band lagging humeral rotation, skin dragged by every nearby bone).
-DEVICE_MODEL = "fmg-3"
+#: distribution, the band lagging humeral rotation, skin dragged by every nearby bone). 4:
+#: issue 14 (holder tension: the band's loop and the strap's columns press their buttons
+#: harder when the body under them stretches them).
+DEVICE_MODEL = "fmg-4"
 #: Frames per pass through the batched muscle and tissue stages (bounds memory).
 CHUNK_FRAMES = 1024
 

@@ -17,11 +17,13 @@ For button i (a spherical dome pressed against the skin by its strap) and muscle
   muscle stiffness rising with activation) and intramuscular pressure ``p_j = P_MVC F_j/F0_j``
   of which a fraction ``ETA`` reaches the skin over the button area;
 
-    F_i = max(0, P_i(t) + k_s,i (sum_j w_ij b_j + delta_i)) + ETA A_BUTTON sum_j w_ij p_j
+    F_i = max(0, P_i(t) + k_s,i (sum_j w_ij b_j + delta_i) + H_i) + ETA A_BUTTON sum_j w_ij p_j
 
-with ``P_i(t)`` the strap preload (donning, relaxing with skin warm-up) and ``k_s,i`` the
-tissue stiffness ``k_i`` in series with the holder (harness panel, strap or band). Sources
-and values: docs/fmg-model.md.
+with ``P_i(t)`` the strap preload (donning, relaxing with skin warm-up), ``k_s,i`` the
+tissue stiffness ``k_i`` in series with the holder (harness panel, strap or band) and
+``H_i`` what the band's or strap's own stretch adds (:mod:`twin.fmg.tension`: a biceps
+bulging in front tightens the band on the triceps buttons). Sources and values:
+docs/fmg-model.md.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from twin.fmg.body import BodyState, MyoArmBody
 from twin.fmg.donning import Donning
 from twin.fmg.layout import FsrLayout, mesh_geoms, mesh_vertices
 from twin.fmg.muscles import MuscleModel, MuscleState
+from twin.fmg.tension import HolderTension
 
 SIGMA_M = 0.025  # lateral reach of a muscle's pressure field at the skin
 CANDIDATE_RADIUS_M = 0.075  # 3 SIGMA  # pairs farther than this at the reference pose are ignored
@@ -305,7 +308,19 @@ class TissueModel:
         self.h_rest = thickness_m(
             self.h0, rest_m.fibre_length_norm[:1], self.l_ref, rest_m.activation[:1]
         )[0]
-        b_ref = self._buttons(rest)[0][0]  # (N, 3)
+        b_ref, n_ref = (x[0] for x in self._buttons(rest))  # (N, 3) each
+        pts = self.paths.world(rest)[0]
+        self.tension = HolderTension(
+            b_ref,
+            n_ref,
+            layout.section,
+            pts[self.paths.seg_a],
+            pts[self.paths.seg_b],
+            self.paths.seg_muscle,
+            muscles.max_force_n,
+            rest.xpos[0, m.body("humerus_r").id],
+            rest.xpos[0, m.body("ulna_r").id],
+        )
 
         # Skin followers: every bone near a torso-carried button drags the skin under it by a
         # share that falls with the bone's distance (shares summing above 1 are normalised).
@@ -329,7 +344,6 @@ class TissueModel:
         self.skin_ref = b_ref.copy()
 
         # Candidate (button, segment) pairs, grouped by (button, muscle).
-        pts = self.paths.world(rest)[0]
         d = point_segment_distance(
             b_ref[:, None, :], pts[self.paths.seg_a][None], pts[self.paths.seg_b][None]
         )  # (N, S)
@@ -470,14 +484,17 @@ class TissueModel:
             return (unit_w * ((w * x) @ self.unit_member) / w_sum) @ self.scatter
 
         h = thickness_m(self.h0, muscles.fibre_length_norm, self.l_ref, muscles.activation)
-        bulge = under_button((h - self.h_rest)[:, j])
+        muscle_bulge = h - self.h_rest
+        bulge = under_button(muscle_bulge[:, j])
         # Weighted mean activation under the button; far-away muscles count only by weight.
         act = under_button(muscles.activation[:, j]) / np.maximum(unit_w @ self.scatter, 1.0)
         k_t = K_TISSUE_N_PER_M * (1.0 + KAPPA * act)
         k_s = k_t * self.k_holder / (k_t + self.k_holder)
         pressure = under_button((P_MVC_PA * muscles.force_n / muscles.max_force_n)[:, j])
         preload = self.donning.preload_at(state.t_s)
+        surface_out = bulge + self.skin_compression_m(state, nrm)
         # A button seated deeper presses the skin in by its seat depth (donning).
-        indent = bulge + self.skin_compression_m(state, nrm) + self.donning.seat_depth_m
-        spring = np.maximum(preload + k_s * indent, 0.0)
+        indent = surface_out + self.donning.seat_depth_m
+        held = self.tension.forces_n(muscle_bulge, surface_out)
+        spring = np.maximum(preload + k_s * indent + held, 0.0)
         return spring + ETA * A_BUTTON_M2 * pressure
