@@ -9,17 +9,17 @@ tension the wearer fastened; this module adds what the motion adds, ``K dL s / r
 
 - the **arm band** is a closed loop: its circumference grows by ``dC = 2 pi sum_j c_j b_j``,
   with ``b_j`` the thickness change of each muscle in the arm's cross-section at the band
-  (biceps, brachialis, triceps, ...) and ``c_j`` its share of the ring (by cross-sectional
-  area, F0 / specific tension). A biceps that bulges in front tightens the band on the
-  triceps buttons behind: the 4 band buttons read the whole arm, not only what lies under
-  them;
+  (deltoid, triceps, biceps, coracobrachialis in MyoArm) and ``c_j`` its share of the ring
+  (by cross-sectional area, F0 / specific tension). A biceps that bulges in front tightens
+  the band on the triceps buttons behind: the 4 band buttons read the whole arm, not only
+  what lies under them;
 - each **strap column** is a strip over the shoulder's top: an outward displacement
   ``delta_k`` of the surface under button k (muscle bulge plus skin moved by the girdle)
   over the wrap angle ``phi_k`` that button stands for lengthens it by ``sum_k phi_k
   delta_k``; its tension presses all of the column's buttons.
 
 The geometry (wrap angles, radii, the band's plane) is taken once from the donned buttons at
-MyoArm's reference pose. Values and sources: docs/fmg-model.md, section 3.
+MyoArm's reference pose. Values and sources: docs/fmg-model.md, section 4.
 """
 
 from __future__ import annotations
