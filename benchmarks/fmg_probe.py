@@ -26,6 +26,11 @@ noisy figure, the plane of elevation's most of all.
 (``twin.fmg.tension.K_BAND_N_PER_M``, ``K_STRAP_N_PER_M``; 0 is a holder whose tension does
 not change with its stretch) for the sensitivity table.
 
+``--strap-stretch bulge`` makes the strap ride with the skin, stretched by the tissue
+thickening under it only (``twin.fmg.tension.STRAP_STRETCH_FROM_SKIN`` False; ``both``, the
+shipped, adds the skin the girdle drags); ``--strap-friction MU`` sets the strap-skin
+friction of the capstan relation (``STRAP_FRICTION_MU``, 0 shipped).
+
 ``--section NAME`` (repeatable: ``harness_back``, ``shoulder_strap``, ``arm_band``) probes
 from those sections' channels only (e.g. what the 4 band buttons alone carry).
 
@@ -35,7 +40,7 @@ docs/fmg-model.md (what each physical cause of donning variation costs the probe
 
     taskset -c 0 python benchmarks/fmg_probe.py [--seed 0 | --seeds 0 1 2 3 4] [--seconds 60]
         [--hold NAME ...] [--band-follow F] [--band-stiffness K] [--strap-stiffness K]
-        [--section NAME ...]
+        [--strap-stretch both|bulge] [--strap-friction MU] [--section NAME ...]
 """
 
 from __future__ import annotations
@@ -235,6 +240,12 @@ def main() -> None:
     parser.add_argument("--band-stiffness", type=float, help="K_BAND_N_PER_M for this run")
     parser.add_argument("--strap-stiffness", type=float, help="K_STRAP_N_PER_M for this run")
     parser.add_argument(
+        "--strap-stretch",
+        choices=("both", "bulge"),
+        help="what lengthens the strap: bulge and dragged skin (shipped), or the bulge only",
+    )
+    parser.add_argument("--strap-friction", type=float, help="STRAP_FRICTION_MU for this run")
+    parser.add_argument(
         "--section",
         action="append",
         choices=("harness_back", "shoulder_strap", "arm_band"),
@@ -247,6 +258,10 @@ def main() -> None:
         twin.fmg.tension.K_BAND_N_PER_M = args.band_stiffness
     if args.strap_stiffness is not None:
         twin.fmg.tension.K_STRAP_N_PER_M = args.strap_stiffness
+    if args.strap_stretch is not None:
+        twin.fmg.tension.STRAP_STRETCH_FROM_SKIN = args.strap_stretch == "both"
+    if args.strap_friction is not None:
+        twin.fmg.tension.STRAP_FRICTION_MU = args.strap_friction
     device = SimulatedFsrDevice()
     if not args.seeds:
         print(
@@ -260,6 +275,8 @@ def main() -> None:
         "band_follow": twin.fmg.tissue.BAND_AXIAL_FOLLOW,
         "band_stiffness_n_per_m": twin.fmg.tension.K_BAND_N_PER_M,
         "strap_stiffness_n_per_m": twin.fmg.tension.K_STRAP_N_PER_M,
+        "strap_stretch_from_skin": twin.fmg.tension.STRAP_STRETCH_FROM_SKIN,
+        "strap_friction_mu": twin.fmg.tension.STRAP_FRICTION_MU,
         "sections": args.section,
         **spread(per_seed),
         "per_seed": per_seed,

@@ -76,7 +76,7 @@ def test_a_biceps_bulge_presses_every_band_button_and_nothing_else(parts):
     n_t, n = 3, len(layout.names)
     bulge = np.zeros((n_t, muscles.n_muscles))
     bulge[:, muscles.names.index("BIClong")] = [0.0, 0.002, 0.004]
-    f = held.forces_n(bulge, np.zeros((n_t, n)))
+    f = held.forces_n(bulge, np.zeros((n_t, n)), np.zeros((n_t, n)))
     band = layout.indices("arm_band")
     growth = 2 * np.pi * 0.004 * held.ring_share[muscles.names.index("BIClong")]
     expected = tension.K_BAND_N_PER_M * growth * tension.BUTTON_CONTACT_M / held.band_radius_m
@@ -85,13 +85,14 @@ def test_a_biceps_bulge_presses_every_band_button_and_nothing_else(parts):
     assert (f[:, np.setdiff1d(np.arange(n), band)] == 0).all() and (f[0] == 0).all()
 
 
-def test_raising_the_surface_under_one_strap_column_presses_only_that_column(parts):
+def test_raising_the_surface_under_one_strap_column_presses_only_that_column(parts, monkeypatch):
     _, muscles, layout, tissue = parts
     held = tissue.tension
     col, other = held.strap_columns
     out = np.zeros((1, len(layout.names)))
     out[0, col] = 0.005
-    f = held.forces_n(np.zeros((1, muscles.n_muscles)), out)
+    none = np.zeros((1, muscles.n_muscles))
+    f = held.forces_n(none, out, np.zeros_like(out))
     stretch = 0.005 * held.wrap_rad[col].sum()
     expected = tension.K_STRAP_N_PER_M * stretch * tension.BUTTON_CONTACT_M / held.radius_m[col]
     np.testing.assert_allclose(f[0, col], expected, rtol=1e-9)
@@ -99,7 +100,28 @@ def test_raising_the_surface_under_one_strap_column_presses_only_that_column(par
     # Every button of the column feels the stretch, including those whose own surface is still.
     out2 = np.zeros_like(out)
     out2[0, col[0]] = 0.005
-    assert (held.forces_n(np.zeros((1, muscles.n_muscles)), out2)[0, col[1:]] > 0).all()
+    assert (held.forces_n(none, out2, np.zeros_like(out2))[0, col[1:]] > 0).all()
+    # Skin dragged out by the girdle stretches it the same way, unless the strap rides on it.
+    np.testing.assert_allclose(held.forces_n(none, np.zeros_like(out), out), f, rtol=1e-12)
+    monkeypatch.setattr(tension, "STRAP_STRETCH_FROM_SKIN", False)
+    assert (held.forces_n(none, np.zeros_like(out), out) == 0).all()
+    np.testing.assert_allclose(held.forces_n(none, out, np.zeros_like(out)), f, rtol=1e-12)
+
+
+def test_strap_friction_attenuates_a_stretch_by_the_capstan_factor(parts, monkeypatch):
+    _, muscles, layout, tissue = parts
+    held = tissue.tension
+    col = held.strap_columns[0]
+    out = np.zeros((1, len(layout.names)))
+    out[0, col[0]] = 0.005
+    none = np.zeros((1, muscles.n_muscles))
+    even = held.forces_n(none, out, np.zeros_like(out))[0, col] * held.radius_m[col]
+    monkeypatch.setattr(tension, "STRAP_FRICTION_MU", 0.5)
+    rubbed = held.forces_n(none, out, np.zeros_like(out))[0, col] * held.radius_m[col]
+    # Tension (force x radius) at the stretched button unchanged, falling by exp(-mu theta).
+    arc = held.arc_rad[col]
+    assert np.all(np.diff(arc) > 0) and arc[0] == 0
+    np.testing.assert_allclose(rubbed, even * np.exp(-0.5 * arc), rtol=1e-9)
 
 
 def test_a_biceps_contraction_tightens_the_band_through_the_tissue_model(parts, monkeypatch):

@@ -35,6 +35,18 @@ K_BAND_N_PER_M = 120.0
 #: is sewn to the elastic back panel (``K_HOLDER_N_PER_M``'s 100 N/m harness) and pulls it
 #: along with the tissue under it; range 50-500 N/m, not measured on the paper's device.
 K_STRAP_N_PER_M = 150.0
+#: Whether the skin the girdle drags under the strap lengthens it (the bulge always does):
+#: ``True`` treats the strap as a strip anchored on the torso, so the shoulder's top moving
+#: out under it stretches it like a muscle thickening there; ``False`` is a strap that rides
+#: with the skin, stretched only by the tissue thickening under it. ``benchmarks/fmg_probe.py
+#: --strap-stretch`` compares them (docs/fmg-model.md, section 8).
+STRAP_STRETCH_FROM_SKIN = True
+#: Coefficient of friction between strap and skin in the capstan relation: a stretch at one
+#: button raises the tension at another by ``exp(-MU |theta|)``, theta the wrap angle between
+#: them. 0 is a strap whose tension evens out along its column (it slides over the skin);
+#: textile on skin about 0.2-0.6, higher on moist skin (Derler & Gerhardt 2012, Tribol Lett
+#: 45:1, a review).
+STRAP_FRICTION_MU = 0.0
 #: Length of band or strap whose load a button's dome takes (m): the 9.5 mm dome plus the
 #: holder bridging down to the skin on either side; 1-3 cm.
 BUTTON_CONTACT_M = 0.02
@@ -91,10 +103,14 @@ class HolderTension:
         self.strap_columns = strap_columns(button_pos, button_normal, sec == "shoulder_strap")
         self.wrap_rad = np.zeros(n)
         self.radius_m = np.full(n, np.inf)
+        # Wrap angle from each column's first button to each button (rad), for the friction.
+        self.arc_rad = np.zeros(n)
         for col in self.strap_columns:
             self.wrap_rad[col], self.radius_m[col] = wrap_geometry(
                 button_pos[col], button_normal[col]
             )
+            cos = (button_normal[col][:-1] * button_normal[col][1:]).sum(1)
+            self.arc_rad[col] = np.r_[0.0, np.cumsum(np.arccos(np.clip(cos, -1.0, 1.0)))]
         if len(self.band):
             self.radius_m[self.band] = self.band_radius_m
 
@@ -103,26 +119,40 @@ class HolderTension:
         return 2.0 * np.pi * (bulge_m @ self.ring_share)
 
     def strap_stretch_m(self, surface_out_m: np.ndarray) -> list[np.ndarray]:
-        """Each strap column's lengthening (m), (T,) each, from the outward surface
-        displacement under every button (T, N)."""
-        return [surface_out_m[:, col] @ self.wrap_rad[col] for col in self.strap_columns]
+        """The lengthening (m) each strap column's buttons feel, (T, buttons of the column)
+        each, from the outward surface displacement under every button (T, N): the column's
+        whole stretch at every button, attenuated by ``STRAP_FRICTION_MU`` over the wrap
+        between where it arises and where it is felt."""
+        out = []
+        for col in self.strap_columns:
+            if STRAP_FRICTION_MU == 0.0:  # the same stretch everywhere: one sum per column
+                whole = surface_out_m[:, col] @ self.wrap_rad[col]
+                out.append(np.repeat(whole[:, None], len(col), axis=1))
+                continue
+            arc = self.arc_rad[col]
+            reach = np.exp(-STRAP_FRICTION_MU * np.abs(arc[:, None] - arc[None, :]))
+            out.append((surface_out_m[:, col] * self.wrap_rad[col]) @ reach.T)
+        return out
 
-    def forces_n(self, bulge_m: np.ndarray, surface_out_m: np.ndarray) -> np.ndarray:
+    def forces_n(
+        self, bulge_m: np.ndarray, button_bulge_m: np.ndarray, skin_out_m: np.ndarray
+    ) -> np.ndarray:
         """Added button force (N), (T, N), from the holders' stretch.
 
         Args:
             bulge_m: thickness change of every muscle from rest (T, n_muscles).
-            surface_out_m: outward surface displacement under every button (T, N).
+            button_bulge_m: the muscles' thickness change under every button (T, N).
+            skin_out_m: outward displacement of the skin under every button by the bones
+                that drag it (T, N); it stretches the strap if ``STRAP_STRETCH_FROM_SKIN``.
         """
-        out = np.zeros_like(surface_out_m)
+        out = np.zeros_like(button_bulge_m)
         lever = BUTTON_CONTACT_M / self.radius_m
         if len(self.band):
             growth = self.band_growth_m(bulge_m)
             out[:, self.band] = K_BAND_N_PER_M * growth[:, None] * lever[self.band]
-        for col, stretch in zip(
-            self.strap_columns, self.strap_stretch_m(surface_out_m), strict=True
-        ):
-            out[:, col] = K_STRAP_N_PER_M * stretch[:, None] * lever[col]
+        surface_out = button_bulge_m + skin_out_m if STRAP_STRETCH_FROM_SKIN else button_bulge_m
+        for col, stretch in zip(self.strap_columns, self.strap_stretch_m(surface_out), strict=True):
+            out[:, col] = K_STRAP_N_PER_M * stretch * lever[col]
         return out
 
 

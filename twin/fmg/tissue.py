@@ -492,9 +492,9 @@ class TissueModel:
         k_s = k_t * self.k_holder / (k_t + self.k_holder)
         pressure = under_button((P_MVC_PA * muscles.force_n / muscles.max_force_n)[:, j])
         preload = self.donning.preload_at(state.t_s)
-        surface_out = bulge + self.skin_compression_m(state, nrm)
+        skin = self.skin_compression_m(state, nrm)
         # A button seated deeper presses the skin in by its seat depth (donning).
-        indent = surface_out + self.donning.seat_depth_m
-        held = self.tension.forces_n(muscle_bulge, surface_out)
+        indent = bulge + skin + self.donning.seat_depth_m
+        held = self.tension.forces_n(muscle_bulge, bulge, skin)
         spring = np.maximum(preload + k_s * indent + held, 0.0)
         return spring + ETA * A_BUTTON_M2 * pressure
