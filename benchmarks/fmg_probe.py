@@ -31,6 +31,10 @@ thickening under it only (``twin.fmg.tension.STRAP_STRETCH_FROM_SKIN`` False; ``
 shipped, adds the skin the girdle drags); ``--strap-friction MU`` sets the strap-skin
 friction of the capstan relation (``STRAP_FRICTION_MU``, 0 shipped).
 
+``--skin-follow NEAR FAR`` sets the skin-drag ramp (mm: skin follows a bone fully within
+NEAR of it, not at all beyond FAR; ``twin.fmg.tissue.BETA_NEAR_M``, ``BETA_FAR_M``, 30 and 60
+shipped).
+
 ``--section NAME`` (repeatable: ``harness_back``, ``shoulder_strap``, ``arm_band``) probes
 from those sections' channels only (e.g. what the 4 band buttons alone carry).
 
@@ -40,7 +44,8 @@ docs/fmg-model.md (what each physical cause of donning variation costs the probe
 
     taskset -c 0 python benchmarks/fmg_probe.py [--seed 0 | --seeds 0 1 2 3 4] [--seconds 60]
         [--hold NAME ...] [--band-follow F] [--band-stiffness K] [--strap-stiffness K]
-        [--strap-stretch both|bulge] [--strap-friction MU] [--section NAME ...]
+        [--strap-stretch both|bulge] [--strap-friction MU] [--skin-follow NEAR FAR]
+        [--section NAME ...]
 """
 
 from __future__ import annotations
@@ -246,6 +251,13 @@ def main() -> None:
     )
     parser.add_argument("--strap-friction", type=float, help="STRAP_FRICTION_MU for this run")
     parser.add_argument(
+        "--skin-follow",
+        type=float,
+        nargs=2,
+        metavar=("NEAR_MM", "FAR_MM"),
+        help="skin-drag ramp for this run (BETA_NEAR_M, BETA_FAR_M in mm)",
+    )
+    parser.add_argument(
         "--section",
         action="append",
         choices=("harness_back", "shoulder_strap", "arm_band"),
@@ -262,6 +274,11 @@ def main() -> None:
         twin.fmg.tension.STRAP_STRETCH_FROM_SKIN = args.strap_stretch == "both"
     if args.strap_friction is not None:
         twin.fmg.tension.STRAP_FRICTION_MU = args.strap_friction
+    if args.skin_follow is not None:
+        near, far = args.skin_follow
+        if not 0 <= near < far:
+            parser.error(f"--skin-follow needs 0 <= NEAR < FAR, got {near} {far}")
+        twin.fmg.tissue.BETA_NEAR_M, twin.fmg.tissue.BETA_FAR_M = near / 1e3, far / 1e3
     device = SimulatedFsrDevice()
     if not args.seeds:
         print(
@@ -277,6 +294,7 @@ def main() -> None:
         "strap_stiffness_n_per_m": twin.fmg.tension.K_STRAP_N_PER_M,
         "strap_stretch_from_skin": twin.fmg.tension.STRAP_STRETCH_FROM_SKIN,
         "strap_friction_mu": twin.fmg.tension.STRAP_FRICTION_MU,
+        "skin_follow_m": [twin.fmg.tissue.BETA_NEAR_M, twin.fmg.tissue.BETA_FAR_M],
         "sections": args.section,
         **spread(per_seed),
         "per_seed": per_seed,
