@@ -109,8 +109,7 @@ class HolderTension:
             self.wrap_rad[col], self.radius_m[col] = wrap_geometry(
                 button_pos[col], button_normal[col]
             )
-            cos = (button_normal[col][:-1] * button_normal[col][1:]).sum(1)
-            self.arc_rad[col] = np.r_[0.0, np.cumsum(np.arccos(np.clip(cos, -1.0, 1.0)))]
+            self.arc_rad[col] = np.r_[0.0, np.cumsum(turn_angles(button_normal[col]))]
         if len(self.band):
             self.radius_m[self.band] = self.band_radius_m
 
@@ -205,9 +204,15 @@ def wrap_geometry(pos: np.ndarray, normal: np.ndarray) -> tuple[np.ndarray, np.n
     """
     if len(pos) < 2:
         raise ValueError("a strap column needs at least 2 buttons to have a curvature")
-    cos = np.clip((normal[:-1] * normal[1:]).sum(1), -1.0, 1.0)
-    turn = np.arccos(cos)
+    turn = turn_angles(normal)
     gap = np.linalg.norm(pos[1:] - pos[:-1], axis=1)
     half = np.r_[turn[0], turn] / 2 + np.r_[turn, turn[-1]] / 2
     span = np.r_[gap[0], gap] / 2 + np.r_[gap, gap[-1]] / 2
     return half, span / np.maximum(half, 1e-9)
+
+
+def turn_angles(normal: np.ndarray) -> np.ndarray:
+    """Angle (rad) the strip turns between each pair of neighbouring buttons, from their
+    normals (K, 3) -> (K - 1,)."""
+    cos = np.clip((normal[:-1] * normal[1:]).sum(1), -1.0, 1.0)
+    return np.arccos(cos)
