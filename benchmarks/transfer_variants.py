@@ -39,7 +39,6 @@ from twin.data.manifest import load_session, read_manifest
 from twin.data.normalise import Normaliser
 from twin.data.session import SessionArrays
 from twin.data.windows import WindowSet
-from twin.errors import DatasetError
 from twin.estimation.checkpoint import Checkpoint
 from twin.estimation.layers import SequenceBatchNorm
 from twin.reproduce import transfer
@@ -95,15 +94,10 @@ def adapt(
 
 
 def user_sessions(work: Path, samples: int, seed: int) -> dict[str, list[SessionArrays]]:
-    """Each new user's sessions in ``work`` (built there first if another set is there)."""
-    try:
-        m = read_manifest(work)
-        same = m.seed == seed and all(e.n_samples == samples for e in m.sessions)
-    except (DatasetError, OSError):
-        same = False
-    if not same:
-        build_dataset(work, list(TRANSFER_USERS), 3, samples, seed, generator=GENERATOR)
-        m = read_manifest(work)
+    """Each new user's sessions in ``work`` (built there first; sessions already there with
+    the same generator, seed, length and resume key, e.g. the user model, are kept)."""
+    build_dataset(work, list(TRANSFER_USERS), 3, samples, seed, generator=GENERATOR)
+    m = read_manifest(work)
     out: dict[str, list[SessionArrays]] = {}
     for e in sorted(m.sessions, key=lambda e: (e.user, e.session_index)):
         out.setdefault(e.user, []).append(load_session(work, e))

@@ -23,3 +23,10 @@ def test_lengths_from_height_or_measured():
     assert q.forearm_m == 0.255
     with pytest.raises(ValueError, match="given in mm"):
         UserProfile("z", 980, 44, 28)
+
+
+def test_arm_area_ratio_is_the_girth_ratio_squared():
+    train, u3 = PAPER_PROFILES["train"], PAPER_PROFILES["user3"]
+    assert train.arm_area_ratio(train) == 1.0
+    assert u3.arm_area_ratio(train) == pytest.approx((34.5 / 28.0) ** 2)
+    assert PAPER_PROFILES["user2"].arm_area_ratio(train) < 1.0  # the thinner arm

@@ -65,6 +65,22 @@ def test_static_optimisation_balances_the_arm(model):
     assert ms.activation[2, delt] > rest.activation[1, delt] + 0.05
 
 
+def test_a_stronger_arm_holds_the_same_pose_with_less_activation(model):
+    strong = MuscleModel(model.body, strength=1.5)
+    np.testing.assert_allclose(strong.max_force_n, 1.5 * model.max_force_n)
+    st = model.body.state(_hold(POSE, 0.0))
+    weak_ms, strong_ms = model(st), strong(st)
+    # The same torques: the forces that balance the arm change little, the effort falls.
+    assert strong_ms.torque_residual_nm.max() < 0.5
+    delt = model.names.index("DELT1")
+    assert strong_ms.activation[2, delt] < 0.8 * weak_ms.activation[2, delt]
+    assert abs(strong_ms.force_n[2, delt] - weak_ms.force_n[2, delt]) < (
+        0.25 * weak_ms.force_n[2, delt]
+    )
+    with pytest.raises(ValueError, match="strength must be > 0"):
+        MuscleModel(model.body, strength=0.0)
+
+
 def test_co_contraction_raises_antagonists_at_the_same_pose(model):
     relaxed = model(model.body.state(_hold(POSE, 0.0)))
     stiff = model(model.body.state(_hold(POSE, 1.0)))

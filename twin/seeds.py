@@ -41,6 +41,7 @@ STREAMS: dict[str, str] = {
     "learn": "the batch seed of one `twin learn` training environment (its index)",
     "dagger": "DAgger's teacher-or-student draws (round, environment)",
     "dagger_fit": "the student's initial weights and minibatch order in one DAgger round",
+    "user_traits": "a new user's unmeasured body traits (the girdle rhythm's gain; the user)",
 }
 
 #: Largest base seed: two 32-bit words.

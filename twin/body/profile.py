@@ -69,6 +69,17 @@ class UserProfile:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    def arm_area_ratio(self, reference: UserProfile) -> float:
+        """Cross-section of this person's upper arm over ``reference``'s: (UAC / UAC_ref)^2.
+
+        The arm's muscle area follows from its circumference and the fat around it
+        (AMA = (UAC - pi TSF)^2 / 4 pi, Heymsfield et al. 1982, Am J Clin Nutr 36:680);
+        with no skinfold measured, the arm is taken to have the reference's composition
+        (skinfold in proportion to circumference), so muscle, fat and the whole
+        cross-section all scale by this ratio.
+        """
+        return (self.upper_arm_circumference_cm / reference.upper_arm_circumference_cm) ** 2
+
 
 #: The paper's training participant and the three transfer users (CC/SW/UAC in cm).
 PAPER_PROFILES: dict[str, UserProfile] = {

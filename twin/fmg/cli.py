@@ -81,7 +81,9 @@ def simulate(
     ),
     out: Path = typer.Option(..., help="Output NPZ."),
     profile: str = typer.Option(
-        "train", help=f"Wearer: a paper profile ({', '.join(PAPER_PROFILES)})."
+        "train",
+        help=f"Wearer: a paper profile ({', '.join(PAPER_PROFILES)}): its fit and muscle "
+        "strength on MyoArm's body (the transfer users' scaled bodies: twin.reproduce.users).",
     ),
     device_seed: int = typer.Option(0, help="The physical device (part-to-part sensor gains)."),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON summary."),

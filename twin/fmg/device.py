@@ -61,7 +61,7 @@ class SimulatedFsrDevice:
     """The FMG device worn by a simulated MyoArm.
 
     Args:
-        profile: the wearer (fit of harness and band).
+        profile: the wearer (fit of harness and band; muscle strength from the arm's girth).
         device_seed: the physical device (part-to-part sensor gains).
         layout: the nominal sites (the device MJCF when omitted).
         body: the wearer's MyoArm (e.g. scaled to the person); myo-sim's default when omitted.
@@ -77,7 +77,8 @@ class SimulatedFsrDevice:
         self.profile = profile
         self.layout = layout if layout is not None else load_layout()
         self.body = body if body is not None else MyoArmBody()
-        self.muscles = MuscleModel(self.body)
+        # A thicker arm has the larger muscles (same composition as the reference's).
+        self.muscles = MuscleModel(self.body, profile.arm_area_ratio(REFERENCE_PROFILE))
         self.sensors = FsrArray.from_seed(device_seed, len(self.layout.names))
         # Labels only, never the signal path: its own model compiled from the same spec.
         self.kinematics = ArmKinematics(self.body.spec)

@@ -328,12 +328,23 @@ class MuscleModel:
 
     Args:
         body: the standalone MyoArm that produced the body states.
+        strength: every muscle's maximal force F0 over MyoArm's (and the proxies' own): a
+            person whose muscles have a larger cross-section (PCSA) is stronger in
+            proportion (:meth:`twin.body.profile.UserProfile.arm_area_ratio`); 1 is MyoArm.
     """
 
-    def __init__(self, body: MyoArmBody) -> None:
+    def __init__(self, body: MyoArmBody, strength: float = 1.0) -> None:
+        if not strength > 0:
+            raise ValueError(f"muscle strength must be > 0 (a factor on F0), got {strength}")
         m = body.model
         self.body = body
         self.model = m
+        self.strength = float(strength)
+        # MuJoCo's muscle gain and passive curves scale with F0 (their third parameter).
+        self.gainprm = m.actuator_gainprm.copy()
+        self.biasprm = m.actuator_biasprm.copy()
+        self.gainprm[:, 2] *= self.strength
+        self.biasprm[:, 2] *= self.strength
         self.names = (*(m.actuator(i).name for i in range(m.nu)), *PROXY_MUSCLES)
         #: Length ranges the fibre lengths are normalised with (recomputed, see
         #: :func:`reachable_length_range`).
@@ -341,7 +352,7 @@ class MuscleModel:
         self.n_myo = m.nu
         self.n_muscles = len(self.names)
         self.max_force_n = np.concatenate(
-            [m.actuator_gainprm[:, 2], [p[4] for p in PROXY_MUSCLES.values()]]
+            [self.gainprm[:, 2], [self.strength * p[4] for p in PROXY_MUSCLES.values()]]
         )
         #: Columns of the coupling Jacobian of the seven arm joints (the balanced coordinates).
         self.arm_cols = np.array(
@@ -465,12 +476,11 @@ class MuscleModel:
 
     def __call__(self, state: BodyState) -> MuscleState:
         """Activations and forces for every frame of ``state``."""
-        m = self.model
         gain, passive, L = muscle_curves(
             state.actuator_length,
             state.actuator_velocity,
-            m.actuator_gainprm,
-            m.actuator_biasprm,
+            self.gainprm,
+            self.biasprm,
             self.length_range,
         )
         # R_ind[t] = C^T R^T : moments of each muscle's tension on the independent coordinates.

@@ -378,6 +378,8 @@ def _train_user() -> dict:
         "sw_cm": p.shoulder_width_cm,
         "uac_cm": p.upper_arm_circumference_cm,
         "arm_scale": 1.0,
+        "arm_area_ratio": 1.0,
+        "rhythm_gain": 1.0,
     }
 
 
@@ -421,18 +423,20 @@ def markdown(rows: list[dict], reference: str) -> str:
         reference: the scale's ``transfer_checkpoint`` (named under the table).
     """
     lines = [
-        "| user | CC (cm) | SW (cm) | UAC (cm) | arm scale | elbow ZS | elbow FT | wrist ZS | "
+        "| user | CC (cm) | SW (cm) | UAC (cm) | arm scale | arm area | girdle rhythm | "
+        "elbow ZS | elbow FT | wrist ZS | "
         "wrist FT | gap recovered: elbow / wrist | every session testing once: ZS -> FT, "
         "recovered (elbow; wrist) | the same, the whole FC heads fine-tuned | "
         "paper elbow ZS / FT | paper wrist ZS / FT | FT at lr 1e-3: elbow / wrist |",
         "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- "
-        "| --- |",
+        "| --- | --- | --- |",
     ]
     for r in rows:
         p = r["paper"]
         lines.append(
             f"| {r['user']} | {r['cc_cm']:g} | {r['sw_cm']:g} | {r['uac_cm']:g} | "
-            f"{r['arm_scale']:.3f} | {plus_minus(r['elbow_zs_mm'], r['elbow_zs_sd_mm'])} | "
+            f"{r['arm_scale']:.3f} | {r['arm_area_ratio']:.3f} | {r['rhythm_gain']:.3f} | "
+            f"{plus_minus(r['elbow_zs_mm'], r['elbow_zs_sd_mm'])} | "
             f"{plus_minus(r['elbow_ft_mm'], r['elbow_ft_sd_mm'])} | "
             f"{plus_minus(r['wrist_zs_mm'], r['wrist_zs_sd_mm'])} | "
             f"{plus_minus(r['wrist_ft_mm'], r['wrist_ft_sd_mm'])} | "
@@ -446,6 +450,10 @@ def markdown(rows: list[dict], reference: str) -> str:
         )
     lines += [
         "",
+        "Arm scale: segment lengths over the train row's (from SW); arm area: the arm's "
+        "cross-section over it (from UAC: muscle F0, segment mass); girdle rhythm: the "
+        "girdle's share of elevation over MyoArm's (drawn per user from the population's "
+        "spread; twin.reproduce.users). "
         "Errors in mm (RMSE +/- sd of the Euclidean error). FT: the paper's fine-tuning (last "
         "layer of each FC head, lr 1e-5; the paper does not state its epochs). Gap recovered: "
         "(ZS - FT) / (ZS - the train row's error), the share of the user's zero-shot gap that "
