@@ -1,5 +1,6 @@
-"""Transfer users: MyoArm scaled from SW (muscles to match), the band slid along the bone,
-and sessions from the scaled body that differ from the training participant's."""
+"""Transfer users: MyoArm scaled from SW (muscles to match), its mass and strength from UAC,
+its girdle rhythm drawn per user, the band slid along the bone, and sessions from the scaled
+body that differ from the training participant's."""
 
 import mujoco
 import numpy as np
