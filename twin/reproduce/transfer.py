@@ -38,7 +38,7 @@ from twin.estimation.checkpoint import Checkpoint, load_checkpoint
 from twin.estimation.evaluate import pose_metrics, predict_windows
 from twin.estimation.train import set_determinism
 from twin.reproduce.context import REFERENCE_USER, Context, Report, plus_minus
-from twin.reproduce.users import GENERATOR, TRANSFER_USERS, describe_user
+from twin.reproduce.users import GENERATOR, TRANSFER_USERS, describe_user, user_traits
 
 NAME = "transfer"
 #: The paper's fine-tuning learning rate.
@@ -377,9 +377,7 @@ def _train_user() -> dict:
         "cc_cm": p.chest_circumference_cm,
         "sw_cm": p.shoulder_width_cm,
         "uac_cm": p.upper_arm_circumference_cm,
-        "arm_scale": 1.0,
-        "arm_area_ratio": 1.0,
-        "rhythm_gain": 1.0,
+        **user_traits(REFERENCE_USER),
     }
 
 

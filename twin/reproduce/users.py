@@ -163,15 +163,34 @@ def scaled_layout(body: MyoArmBody, factor: float, layout: FsrLayout | None = No
     return FsrLayout(layout.names, layout.section, layout.carrier, pos, layout.normal_local)
 
 
-@functools.cache
-def user_device(user: str) -> SimulatedFsrDevice:
-    """The device worn by ``user``'s scaled body (one per user and process)."""
+def user_traits(user: str) -> dict:
+    """What the twin makes of ``user`` besides the fit: segment-length scale, arm
+    cross-section ratio, girdle rhythm gain and the seed of the drawn traits (recorded in
+    every session's metadata).
+
+    Raises:
+        DatasetError: unknown user.
+    """
     if user not in PAPER_PROFILES:
         raise DatasetError(f"unknown user {user!r}: choose from {sorted(PAPER_PROFILES)}")
     profile = PAPER_PROFILES[user]
-    factor = arm_scale(profile)
-    body = scaled_body(factor, profile.arm_area_ratio(PAPER_PROFILES["train"]), rhythm_gain(user))
-    return SimulatedFsrDevice(profile=profile, layout=scaled_layout(body, factor), body=body)
+    return {
+        "arm_scale": arm_scale(profile),
+        "arm_area_ratio": profile.arm_area_ratio(PAPER_PROFILES["train"]),
+        "rhythm_gain": rhythm_gain(user),
+        "traits_seed": USER_TRAITS_SEED,
+    }
+
+
+@functools.cache
+def user_device(user: str) -> SimulatedFsrDevice:
+    """The device worn by ``user``'s scaled body (one per user and process)."""
+    traits = user_traits(user)
+    factor = traits["arm_scale"]
+    body = scaled_body(factor, traits["arm_area_ratio"], traits["rhythm_gain"])
+    return SimulatedFsrDevice(
+        profile=PAPER_PROFILES[user], layout=scaled_layout(body, factor), body=body
+    )
 
 
 def describe_user(user: str) -> dict:
@@ -184,10 +203,7 @@ def describe_user(user: str) -> dict:
         "cc_cm": profile.chest_circumference_cm,
         "sw_cm": profile.shoulder_width_cm,
         "uac_cm": profile.upper_arm_circumference_cm,
-        "arm_scale": arm_scale(profile),
-        "arm_area_ratio": device.muscles.strength,
-        "rhythm_gain": rhythm_gain(user),
-        "traits_seed": USER_TRAITS_SEED,
+        **user_traits(user),
         "upper_arm_m": lengths["upper_arm"],
         "forearm_m": lengths["forearm"],
         "arm_mass_kg": float(device.body.model.body_mass[device.body.arm_side_body].sum()),
@@ -203,19 +219,8 @@ def generate_session(user: str, session_index: int, n_samples: int, seed: int) -
     Raises:
         DatasetError: unknown user.
     """
-    device = user_device(user)
     return simulate_session(
-        device,
-        session_index,
-        n_samples,
-        seed,
-        GENERATOR,
-        {
-            "arm_scale": arm_scale(PAPER_PROFILES[user]),
-            "arm_area_ratio": device.muscles.strength,
-            "rhythm_gain": rhythm_gain(user),
-            "traits_seed": USER_TRAITS_SEED,
-        },
+        user_device(user), session_index, n_samples, seed, GENERATOR, user_traits(user)
     )
 
 
